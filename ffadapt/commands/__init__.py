@@ -1,0 +1,1 @@
+"""Subcommands of the ``ffadapt`` CLI, one module each (``register(subparsers)``)."""

@@ -1,0 +1,37 @@
+"""``ffadapt model [URDF] [--ee LINK]``: print a model summary."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+
+from .. import paper
+from ..model import FreeFloatingRobot
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("model", help="print the model summary of a chaser URDF")
+    p.add_argument("urdf", nargs="?", default=None,
+                   help="URDF file (default: the paper's chaser in models/)")
+    p.add_argument("--ee", default=None, metavar="LINK",
+                   help=f"end-effector link (default: {paper.EE_LINK!r})")
+    p.add_argument("--target", default=None, metavar="LINK",
+                   help="grasped target link (default for the paper's chaser: 'target')")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.urdf is None:
+        robot = paper.load_paper_chaser()
+        phi0 = paper.INITIAL_PHI
+    else:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            robot = FreeFloatingRobot.from_urdf(
+                args.urdf, args.ee or paper.EE_LINK, target_link=args.target
+            )
+        for w in caught:
+            print(f"warning: {w.message}")
+        phi0 = None
+    print(robot.summary(phi0))
+    return 0

@@ -1,0 +1,80 @@
+"""Exceptions raised by ffadapt.
+
+Every error the package raises on bad input derives from :class:`FFAdaptError`, so a caller
+(and the CLI, which turns them into a one-line message and exit code 2) can catch them all.
+"""
+
+from __future__ import annotations
+
+
+class FFAdaptError(Exception):
+    """Base class of all ffadapt errors."""
+
+
+class URDFError(FFAdaptError):
+    """A URDF file cannot be used: missing, malformed, or physically invalid.
+
+    Attributes:
+        path: the file (or ``"<string>"``) the problem was found in.
+        problem: what is wrong, in one line.
+    """
+
+    def __init__(self, path: object, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}")
+
+
+class ModelError(FFAdaptError):
+    """A model cannot be built or used as asked (e.g. no serial path to the end-effector)."""
+
+
+class StateError(FFAdaptError, ValueError):
+    """A state, reference or parameter vector has a wrong shape or a non-finite entry.
+
+    Attributes:
+        name: the argument that is wrong.
+    """
+
+    def __init__(self, name: str, problem: str) -> None:
+        self.name = name
+        super().__init__(f"{name}: {problem}")
+
+
+class GainError(FFAdaptError, ValueError):
+    """A controller gain has a wrong shape, is not symmetric or not positive definite."""
+
+    def __init__(self, name: str, problem: str) -> None:
+        self.name = name
+        super().__init__(f"gain {name}: {problem}")
+
+
+class SingularityError(FFAdaptError):
+    """The coupling inertia H_em is (numerically) rank deficient and no damping is set."""
+
+
+class ConfigError(FFAdaptError, ValueError):
+    """A scenario, sweep or CLI configuration value is invalid."""
+
+
+class SimulationDiverged(FFAdaptError):
+    """A simulation produced a non-finite state or left the joint limits.
+
+    Attributes:
+        t: simulated time at which the run stopped [s].
+        result: what was simulated until then (may be ``None``).
+    """
+
+    def __init__(self, message: str, t: float, result: object = None) -> None:
+        self.t = t
+        self.result = result
+        super().__init__(message)
+
+
+class RunFileError(FFAdaptError):
+    """A run file (``trajectory.npz``) is missing keys, has wrong shapes or non-finite data."""
+
+    def __init__(self, path: object, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}")

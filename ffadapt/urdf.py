@@ -1,0 +1,366 @@
+"""Reading, validating, composing and re-rooting URDF descriptions (with yourdfpy).
+
+The inverted chain of the paper is built here as a URDF of its own: the end-effector link
+becomes the tree's root and every joint on the base-to-end-effector path is reversed. Pinocchio
+then parses that URDF like any other, so the inertias of the reversed links are expressed in
+their new frames by construction (see :func:`reroot`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yourdfpy
+from yourdfpy import urdf as ud
+
+from .exceptions import ModelError, URDFError
+
+#: joint types that carry one coordinate
+MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
+
+#: stand-in limit written for joints that have none (Pinocchio's parser requires one) [rad]
+UNLIMITED = 1.0e4
+
+
+class UnlimitedJointWarning(UserWarning):
+    """A revolute or prismatic joint had no ``<limit>``: it is treated as unlimited."""
+
+
+@dataclass(frozen=True)
+class ChainPath:
+    """The serial path from the base link to the end-effector link of a tree.
+
+    Attributes:
+        joints: joints from base to end-effector, fixed ones included.
+        links: ``len(joints) + 1`` links, ``links[0]`` the base, ``links[-1]`` the end-effector.
+    """
+
+    joints: tuple[ud.Joint, ...]
+    links: tuple[str, ...]
+
+    @property
+    def movable(self) -> tuple[ud.Joint, ...]:
+        """The path joints that carry a coordinate, base to end-effector (URDF order)."""
+        return tuple(j for j in self.joints if j.type in MOVABLE_TYPES)
+
+
+def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
+    """Read a URDF file (or an XML string) without loading meshes.
+
+    Raises:
+        URDFError: missing file or malformed XML, naming the file.
+    """
+    name = "<string>" if is_string else str(source)
+    if not is_string:
+        path = Path(source)
+        if not path.is_file():
+            raise URDFError(name, "file not found")
+        text = path.read_text(encoding="utf-8", errors="replace")
+    else:
+        text = str(source)
+    try:
+        import io
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            urdf = yourdfpy.URDF.load(
+                io.StringIO(text), build_scene_graph=False, load_meshes=False
+            )
+    except Exception as e:  # lxml.etree.XMLSyntaxError, yourdfpy errors, ...
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise URDFError(name, f"cannot parse URDF: {first}") from e
+    if not urdf.robot.links:
+        raise URDFError(name, "no <link> found")
+    return urdf
+
+
+def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
+    """Check every link's mass and rotational inertia for physical validity.
+
+    A link may have no ``<inertial>`` (massless). One that has must have a positive mass and a
+    positive definite inertia whose principal moments satisfy the triangle inequality
+    (each at most the sum of the other two: a real mass distribution).
+
+    Raises:
+        URDFError: naming the file, the link and the violated condition.
+    """
+    for link in urdf.robot.links:
+        inertial = link.inertial
+        if inertial is None:
+            continue
+        mass = inertial.mass if inertial.mass is not None else 0.0
+        if not np.isfinite(mass) or mass <= 0.0:
+            raise URDFError(name, f"link {link.name!r} has non-positive mass {mass}")
+        inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)))
+        if not np.all(np.isfinite(inertia)):
+            raise URDFError(name, f"link {link.name!r} has a non-finite inertia")
+        eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+        scale = max(float(np.max(np.abs(eig))), 1e-300)
+        if eig[0] <= 1e-12 * scale or eig[0] <= 0.0:
+            raise URDFError(
+                name,
+                f"link {link.name!r} inertia is not positive definite "
+                f"(principal moments {np.array2string(eig, precision=4)})",
+            )
+        if eig[2] > eig[0] + eig[1] + 1e-9 * scale:
+            raise URDFError(
+                name,
+                f"link {link.name!r} inertia violates the triangle inequality "
+                f"({eig[2]:.4g} > {eig[0]:.4g} + {eig[1]:.4g})",
+            )
+
+
+def root_link(urdf: yourdfpy.URDF) -> str:
+    """Name of the tree's root link (the only link that is no joint's child)."""
+    children = {j.child for j in urdf.robot.joints}
+    roots = [link.name for link in urdf.robot.links if link.name not in children]
+    if len(roots) != 1:
+        raise ModelError(f"the URDF must be one tree; root links found: {roots}")
+    return roots[0]
+
+
+def find_path(
+    urdf: yourdfpy.URDF, ee_link: str, base_link: str | None = None, name: str = "<urdf>"
+) -> ChainPath:
+    """Find the serial path from the base (default: the URDF root) to ``ee_link``.
+
+    Raises:
+        URDFError: the end-effector or base link is not in the file, or there is no path.
+        ModelError: a movable joint hangs off the path (only serial arms are handled).
+    """
+    links = {link.name for link in urdf.robot.links}
+    if ee_link not in links:
+        raise URDFError(name, f"end-effector link {ee_link!r} not found (links: {sorted(links)})")
+    root = root_link(urdf)
+    base = root if base_link is None else base_link
+    if base not in links:
+        raise URDFError(name, f"base link {base!r} not found")
+    if base != root:
+        raise URDFError(name, f"base link {base!r} must be the root of the URDF tree ({root!r})")
+    parent_joint = {j.child: j for j in urdf.robot.joints}
+    joints: list[ud.Joint] = []
+    link = ee_link
+    while link != base:
+        if link not in parent_joint:
+            raise URDFError(name, f"no serial path from {base!r} to {ee_link!r}")
+        joint = parent_joint[link]
+        joints.append(joint)
+        link = joint.parent
+    joints.reverse()
+    path_links = (base, *[j.child for j in joints])
+    if not joints:
+        raise URDFError(name, f"no serial path from {base!r} to {ee_link!r}: they are the same link")
+    on_path = {j.name for j in joints}
+    for j in urdf.robot.joints:
+        if j.type in MOVABLE_TYPES and j.name not in on_path:
+            raise ModelError(
+                f"{name}: movable joint {j.name!r} is not on the path {base!r} -> {ee_link!r}; "
+                "only serial arms are handled (make it fixed)"
+            )
+        if j.type not in (*MOVABLE_TYPES, "fixed"):
+            raise ModelError(f"{name}: joint {j.name!r} has unsupported type {j.type!r}")
+    if not any(j.type in MOVABLE_TYPES for j in joints):
+        raise URDFError(name, f"no movable joint between {base!r} and {ee_link!r}")
+    return ChainPath(joints=tuple(joints), links=tuple(path_links))
+
+
+def fill_missing_limits(urdf: yourdfpy.URDF, name: str = "<urdf>") -> list[str]:
+    """Give every movable joint a ``<limit>`` so that Pinocchio's parser accepts it.
+
+    Revolute/prismatic joints without limits and ``continuous`` joints become joints with
+    the stand-in bound :data:`UNLIMITED` (``continuous`` joints become ``revolute`` so that
+    every joint has one scalar coordinate). Emits an :class:`UnlimitedJointWarning` naming the
+    joints. Returns the names of the joints that are unlimited.
+    """
+    unlimited = []
+    for j in urdf.robot.joints:
+        if j.type not in MOVABLE_TYPES:
+            continue
+        lim = j.limit
+        missing = lim is None or lim.lower is None or lim.upper is None
+        if j.type == "continuous" or missing:
+            unlimited.append(j.name)
+            effort = lim.effort if lim is not None and lim.effort is not None else 1.0e6
+            velocity = lim.velocity if lim is not None and lim.velocity is not None else 1.0e4
+            j.limit = ud.Limit(effort=effort, velocity=velocity, lower=-UNLIMITED, upper=UNLIMITED)
+            if j.type == "continuous":
+                j.type = "revolute"
+        elif lim.effort is None or lim.velocity is None:
+            j.limit = dataclasses.replace(
+                lim,
+                effort=1.0e6 if lim.effort is None else lim.effort,
+                velocity=1.0e4 if lim.velocity is None else lim.velocity,
+            )
+        if j.axis is None:
+            j.axis = np.array([1.0, 0.0, 0.0])  # the URDF default axis
+    if unlimited:
+        warnings.warn(
+            f"{name}: joints {unlimited} have no position limit; treated as unlimited",
+            UnlimitedJointWarning,
+            stacklevel=3,
+        )
+    return unlimited
+
+
+def _apply(T: np.ndarray, origin: np.ndarray | None) -> np.ndarray:
+    return T @ (np.eye(4) if origin is None else np.asarray(origin))
+
+
+def reroot(urdf: yourdfpy.URDF, path: ChainPath) -> tuple[yourdfpy.URDF, dict[str, np.ndarray]]:
+    """Return the inverted chain: the same robot with the end-effector link as root.
+
+    Every joint J_i on the path (parent L_{i-1}, child L_i, origin T_i, axis a_i) is replaced
+    by a joint with parent L_i and child L_{i-1}, same type and axis, and coordinate
+    q'_i = -q_i. The new frame of link L_{i-1} is the frame of J_i (fixed on L_{i-1} at T_i),
+    so everything attached to L_{i-1} (inertial, visuals, collisions, off-path fixed children)
+    is re-expressed with the offset T_i^{-1}; the end-effector keeps its frame. Limits flip to
+    [-upper, -lower].
+
+    Returns:
+        The re-rooted URDF and, for each path link, ``offset[link]`` (4x4): the pose of the
+        link's original frame in its new frame (identity for the end-effector).
+    """
+    robot = copy.deepcopy(urdf.robot)
+    links = path.links
+    K = len(path.joints)
+    offset: dict[str, np.ndarray] = {links[K]: np.eye(4)}
+    for i in range(K, 0, -1):
+        T_i = np.asarray(path.joints[i - 1].origin if path.joints[i - 1].origin is not None else np.eye(4))
+        offset[links[i - 1]] = np.linalg.inv(T_i)
+
+    path_names = {j.name for j in path.joints}
+    new_joints: list[ud.Joint] = []
+    for j in robot.joints:
+        if j.name in path_names:
+            continue
+        if j.parent in offset:  # an off-path (fixed) child of a path link
+            j = dataclasses.replace(j, origin=_apply(offset[j.parent], j.origin))
+        new_joints.append(j)
+    for i in range(K, 0, -1):
+        j = path.joints[i - 1]
+        parent, child = links[i], links[i - 1]
+        limit = j.limit
+        if limit is not None and limit.lower is not None and limit.upper is not None:
+            limit = dataclasses.replace(limit, lower=-limit.upper, upper=-limit.lower)
+        new_joints.append(
+            ud.Joint(
+                name=j.name,
+                type=j.type,
+                parent=parent,
+                child=child,
+                origin=offset[parent].copy(),
+                axis=None if j.axis is None else np.asarray(j.axis, dtype=float).copy(),
+                dynamics=copy.deepcopy(j.dynamics),
+                limit=limit,
+            )
+        )
+    for link in robot.links:
+        if link.name not in offset or link.name == links[K]:
+            continue
+        T = offset[link.name]
+        if link.inertial is not None:
+            link.inertial = dataclasses.replace(link.inertial, origin=_apply(T, link.inertial.origin))
+        link.visuals = [dataclasses.replace(v, origin=_apply(T, v.origin)) for v in link.visuals]
+        link.collisions = [
+            dataclasses.replace(c, origin=_apply(T, c.origin)) for c in link.collisions
+        ]
+    robot.joints = new_joints
+    robot.name = f"{robot.name}_inverted"
+    inverted = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
+    return inverted, offset
+
+
+def to_xml(urdf: yourdfpy.URDF) -> str:
+    """Serialise a URDF to an XML string (as Pinocchio's ``buildModelFromXML`` reads it)."""
+    out = urdf.write_xml_string()
+    return out.decode() if isinstance(out, bytes) else out
+
+
+def strip_geometry(urdf: yourdfpy.URDF, keep_primitives: bool = True) -> None:
+    """Remove mesh visuals/collisions in place (keeps boxes, cylinders, spheres if asked)."""
+    for link in urdf.robot.links:
+        def ok(g: ud.Geometry | None) -> bool:
+            return keep_primitives and g is not None and g.mesh is None
+        link.visuals = [v for v in link.visuals if ok(v.geometry)]
+        link.collisions = [c for c in link.collisions if ok(c.geometry)]
+
+
+def box_link(
+    name: str,
+    mass: float,
+    size: Sequence[float],
+    com: Sequence[float] = (0.0, 0.0, 0.0),
+    inertia: Sequence[float] | None = None,
+    rgba: Sequence[float] = (0.7, 0.7, 0.7, 1.0),
+) -> ud.Link:
+    """A box-shaped link; ``inertia`` (Ixx, Iyy, Izz about the CoM) defaults to the uniform box."""
+    a, b, c = size
+    if inertia is None:
+        inertia = (mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12)
+    origin = np.eye(4)
+    origin[:3, 3] = com
+    geometry = ud.Geometry(box=ud.Box(size=np.asarray(size, dtype=float)))
+    material = ud.Material(name=f"{name}_color", color=ud.Color(rgba=np.asarray(rgba, dtype=float)))
+    return ud.Link(
+        name=name,
+        inertial=ud.Inertial(origin=origin, mass=float(mass), inertia=np.diag(inertia).astype(float)),
+        visuals=[ud.Visual(name=f"{name}_visual", origin=np.eye(4), geometry=geometry, material=material)],
+        collisions=[],
+    )
+
+
+def fixed_joint(name: str, parent: str, child: str, xyz: Sequence[float] = (0, 0, 0)) -> ud.Joint:
+    """A fixed joint at a translation ``xyz`` (no rotation)."""
+    origin = np.eye(4)
+    origin[:3, 3] = xyz
+    return ud.Joint(name=name, type="fixed", parent=parent, child=child, origin=origin)
+
+
+def mount_arm(
+    arm: yourdfpy.URDF,
+    arm_root: str,
+    arm_tip: str,
+    *,
+    base: ud.Link,
+    mount_xyz: Sequence[float],
+    target: ud.Link | None = None,
+    grasp_xyz: Sequence[float] = (0.0, 0.0, 0.0),
+    name: str = "chaser",
+) -> yourdfpy.URDF:
+    """Compose a chaser: a fixed-base arm URDF mounted on a satellite ``base`` link.
+
+    Movable joints off the ``arm_root`` -> ``arm_tip`` path (grippers) are made fixed at
+    zero, mesh geometry is dropped, and ``target`` (if given) is fixed to ``arm_tip`` at
+    ``grasp_xyz``. Returns the composed URDF (root: ``base``).
+    """
+    robot = copy.deepcopy(arm.robot)
+    parent_joint = {j.child: j for j in robot.joints}
+    on_path = set()
+    link = arm_tip
+    while link != arm_root:
+        if link not in parent_joint:
+            raise ModelError(f"no path from {arm_root!r} to {arm_tip!r} in the arm URDF")
+        on_path.add(parent_joint[link].name)
+        link = parent_joint[link].parent
+    for j in robot.joints:
+        if j.type in MOVABLE_TYPES and j.name not in on_path:
+            j.type = "fixed"
+            j.axis = None
+            j.limit = None
+            j.mimic = None
+    robot.links = [base, *robot.links]
+    robot.joints = [fixed_joint(f"{base.name}_mount", base.name, arm_root, mount_xyz), *robot.joints]
+    if target is not None:
+        robot.links.append(target)
+        robot.joints.append(fixed_joint("grasp", arm_tip, target.name, grasp_xyz))
+    robot.name = name
+    robot.transmission = []
+    out = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
+    strip_geometry(out)
+    return out

@@ -1,0 +1,274 @@
+<?xml version="1.0"?>
+<!--
+  ffadapt paper chaser: base satellite + 7-DOF arm (R-P-R-P-R-P-P) + grasped target.
+
+  Mass properties are the paper's (Tables II-VI):
+    base     168 kg, I = diag(21.6, 24.0, 26.4) kg m^2 about its centre of mass,
+             centre of mass (0.05, 0, 0.05) m off the geometric centre (Table V);
+    links    3.3 kg each, I = 0.0056 kg m^2 about each axis (the paper's value, kept as given
+             although a slender link of this length would have a larger transverse inertia);
+    target   140 kg, I = diag(18, 20, 22) kg m^2 about its centre of mass,
+             centre of mass (0.05, 0, -0.05) m off the geometric centre (Table VI).
+
+  Assumptions (the paper does not give them):
+    * Base and target are boxes of 1.014 x 0.926 x 0.828 m: the uniform box of that size has
+      exactly the principal inertias of Tables III and IV for its mass, so the visual size
+      agrees with the inertia. Link frames of base and target sit at the box centres.
+    * The arm is mounted on the base's +z face, 0.30 m towards +x from the centre, on a 5 cm
+      flange (joint 1 at z = 0.464 m in the base frame).
+    * Joint-to-joint distances along the arm [m]: 0.20, 0.40, 0.30, 0.30, 0.40, 0.10, then
+      0.10 from joint 7 to the tool flange (link "ee"): 1.80 m from mount to flange.
+    * Joint axes at zero configuration (arm straight up along the base z axis):
+      roll joints 1, 3, 5 about the link's long axis (z); pitch joints 2, 4, 6 about y;
+      pitch joint 7 about x, perpendicular to the link and to joint 6 (a two-axis wrist,
+      which keeps the generalised Jacobian away from the singularity of parallel
+      wrist pitches).
+    * The target is grasped rigidly with its geometric centre 0.464 m beyond the flange
+      along the flange z axis (half its 0.828 m depth plus a 5 cm gripper gap), its axes
+      aligned with the flange.
+    * Limits: roll joints +-170 deg, pitch joints +-120 deg, 1.5 rad/s, 50 N m.
+  The end-effector link for control is "ee" (massless tool frame on link 7).
+  Geometry is primitive shapes only (boxes, cylinders, spheres): no meshes are needed.
+-->
+<robot name="ffadapt_chaser">
+  <material name="gold"><color rgba="0.85 0.68 0.25 1.0"/></material>
+  <material name="panel"><color rgba="0.10 0.20 0.55 1.0"/></material>
+  <material name="arm"><color rgba="0.80 0.80 0.82 1.0"/></material>
+  <material name="joint"><color rgba="0.25 0.25 0.28 1.0"/></material>
+  <material name="target"><color rgba="0.70 0.25 0.20 1.0"/></material>
+
+  <!-- ===================== base satellite ===================== -->
+  <link name="base">
+    <inertial>
+      <!-- centre of mass off the geometric centre by Table V -->
+      <origin xyz="0.05 0.0 0.05" rpy="0 0 0"/>
+      <mass value="168.0"/>
+      <inertia ixx="21.6" ixy="0.0" ixz="0.0" iyy="24.0" iyz="0.0" izz="26.4"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="1.014 0.926 0.828"/></geometry>
+      <material name="gold"/>
+    </visual>
+    <visual>
+      <!-- solar panel wing (visual only, massless) -->
+      <origin xyz="0 1.263 0" rpy="0 0 0"/>
+      <geometry><box size="0.60 1.60 0.02"/></geometry>
+      <material name="panel"/>
+    </visual>
+    <visual>
+      <origin xyz="0 -1.263 0" rpy="0 0 0"/>
+      <geometry><box size="0.60 1.60 0.02"/></geometry>
+      <material name="panel"/>
+    </visual>
+    <visual>
+      <!-- arm mounting flange -->
+      <origin xyz="0.30 0 0.439" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.08" length="0.05"/></geometry>
+      <material name="joint"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="1.014 0.926 0.828"/></geometry>
+    </collision>
+  </link>
+
+  <!-- ===================== arm ===================== -->
+  <joint name="joint1" type="revolute">  <!-- roll -->
+    <parent link="base"/>
+    <child link="link1"/>
+    <origin xyz="0.30 0 0.464" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link1">
+    <inertial>
+      <origin xyz="0 0 0.10" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.10" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.055" length="0.20"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <joint name="joint2" type="revolute">  <!-- pitch -->
+    <parent link="link1"/>
+    <child link="link2"/>
+    <origin xyz="0 0 0.20" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link2">
+    <inertial>
+      <origin xyz="0 0 0.20" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.14"/></geometry>
+      <material name="joint"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.20" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.40"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <joint name="joint3" type="revolute">  <!-- roll -->
+    <parent link="link2"/>
+    <child link="link3"/>
+    <origin xyz="0 0 0.40" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link3">
+    <inertial>
+      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.30"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <joint name="joint4" type="revolute">  <!-- pitch (elbow) -->
+    <parent link="link3"/>
+    <child link="link4"/>
+    <origin xyz="0 0 0.30" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link4">
+    <inertial>
+      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.13"/></geometry>
+      <material name="joint"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.30"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <joint name="joint5" type="revolute">  <!-- roll -->
+    <parent link="link4"/>
+    <child link="link5"/>
+    <origin xyz="0 0 0.30" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link5">
+    <inertial>
+      <origin xyz="0 0 0.20" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.20" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.40"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <joint name="joint6" type="revolute">  <!-- pitch (wrist) -->
+    <parent link="link5"/>
+    <child link="link6"/>
+    <origin xyz="0 0 0.40" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link6">
+    <inertial>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.055" length="0.12"/></geometry>
+      <material name="joint"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.10"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <joint name="joint7" type="revolute">  <!-- pitch (wrist), perpendicular to joint 6 -->
+    <parent link="link6"/>
+    <child link="link7"/>
+    <origin xyz="0 0 0.10" rpy="0 0 0"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+  </joint>
+  <link name="link7">
+    <inertial>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <mass value="3.3"/>
+      <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 1.5708 0"/>
+      <geometry><cylinder radius="0.05" length="0.11"/></geometry>
+      <material name="joint"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.10"/></geometry>
+      <material name="arm"/>
+    </visual>
+  </link>
+
+  <!-- tool flange: the end-effector frame tracked by the controller (massless) -->
+  <joint name="ee_fixed" type="fixed">
+    <parent link="link7"/>
+    <child link="ee"/>
+    <origin xyz="0 0 0.10" rpy="0 0 0"/>
+  </joint>
+  <link name="ee">
+    <visual>
+      <origin xyz="0 0 0.025" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.16 0.05"/></geometry>
+      <material name="joint"/>
+    </visual>
+  </link>
+
+  <!-- ===================== grasped target ===================== -->
+  <joint name="grasp" type="fixed">
+    <parent link="ee"/>
+    <child link="target"/>
+    <origin xyz="0 0 0.464" rpy="0 0 0"/>
+  </joint>
+  <link name="target">
+    <inertial>
+      <!-- centre of mass off the geometric centre by Table VI -->
+      <origin xyz="0.05 0.0 -0.05" rpy="0 0 0"/>
+      <mass value="140.0"/>
+      <inertia ixx="18.0" ixy="0.0" ixz="0.0" iyy="20.0" iyz="0.0" izz="22.0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="1.014 0.926 0.828"/></geometry>
+      <material name="target"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="1.014 0.926 0.828"/></geometry>
+    </collision>
+  </link>
+</robot>
