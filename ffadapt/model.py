@@ -35,9 +35,11 @@ def _pin_model(xml: str, name: str) -> pin.Model:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
+            model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
     except Exception as e:  # Pinocchio raises ValueError/RuntimeError on parse problems
         raise URDFError(name, f"Pinocchio could not build the model: {e}") from e
+    model.gravity = pin.Motion.Zero()  # in orbit: no gravity (the parser's default is -9.81 z)
+    return model
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,26 @@ class FreeFloatingRobot:
     def urdf_xml(self) -> str:
         """The base-rooted URDF (as used, with stand-in limits filled in) as XML."""
         return U.to_xml(self.urdf)
+
+    def inverted_model_without(self, links: tuple[str, ...]) -> pin.Model:
+        """The inverted model with the named links made massless (their inertials removed).
+
+        This is the *known* part of the robot when those links' parameters are uncertain.
+        """
+        import copy
+
+        urdf = yourdfpy.URDF(
+            robot=copy.deepcopy(self.urdf.robot), build_scene_graph=False, load_meshes=False
+        )
+        names = {link.name for link in urdf.robot.links}
+        for link in urdf.robot.links:
+            if link.name in links:
+                link.inertial = None
+        missing = set(links) - names
+        if missing:
+            raise ModelError(f"links {sorted(missing)} not in {self.source}")
+        inverted, _ = U.reroot(urdf, U.find_path(urdf, self.ee_link, self.base_link, self.source))
+        return _pin_model(U.to_xml(inverted), self.source)
 
     # ------------------------------------------------------------------ properties
     @property

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import io
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import yourdfpy
@@ -61,18 +63,20 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
         path = Path(source)
         if not path.is_file():
             raise URDFError(name, "file not found")
-        text = path.read_text(encoding="utf-8", errors="replace")
+        data = path.read_bytes()
     else:
-        text = str(source)
+        data = str(source).encode()
+    # Parse strictly first: on a syntax error yourdfpy logs to stderr and retries with a
+    # recovering parser, which fails on a misleading message or loads a truncated file.
     try:
-        import io
-
+        ElementTree.fromstring(data)
+    except ElementTree.ParseError as e:
+        raise URDFError(name, f"malformed XML: {e}") from e
+    try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            urdf = yourdfpy.URDF.load(
-                io.StringIO(text), build_scene_graph=False, load_meshes=False
-            )
-    except Exception as e:  # lxml.etree.XMLSyntaxError, yourdfpy errors, ...
+            urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False)
+    except Exception as e:  # yourdfpy errors on well-formed XML that is not a URDF
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise URDFError(name, f"cannot parse URDF: {first}") from e
     if not urdf.robot.links:
@@ -83,9 +87,10 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
 def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
     """Check every link's mass and rotational inertia for physical validity.
 
-    A link may have no ``<inertial>`` (massless). One that has must have a positive mass and a
-    positive definite inertia whose principal moments satisfy the triangle inequality
-    (each at most the sum of the other two: a real mass distribution).
+    A link may have no ``<inertial>``, or one with zero mass and zero inertia (massless). Any
+    other must have a positive mass and a positive definite inertia whose principal moments
+    satisfy the triangle inequality (each at most the sum of the other two: a real mass
+    distribution).
 
     Raises:
         URDFError: naming the file, the link and the violated condition.
@@ -95,9 +100,11 @@ def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
         if inertial is None:
             continue
         mass = inertial.mass if inertial.mass is not None else 0.0
+        inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)))
+        if mass == 0.0 and not np.any(inertia):
+            continue  # an all-zero <inertial> is the usual way of writing "massless" (panda)
         if not np.isfinite(mass) or mass <= 0.0:
             raise URDFError(name, f"link {link.name!r} has non-positive mass {mass}")
-        inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)))
         if not np.all(np.isfinite(inertia)):
             raise URDFError(name, f"link {link.name!r} has a non-finite inertia")
         eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
@@ -116,12 +123,12 @@ def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
             )
 
 
-def root_link(urdf: yourdfpy.URDF) -> str:
+def root_link(urdf: yourdfpy.URDF, name: str = "<urdf>") -> str:
     """Name of the tree's root link (the only link that is no joint's child)."""
     children = {j.child for j in urdf.robot.joints}
     roots = [link.name for link in urdf.robot.links if link.name not in children]
     if len(roots) != 1:
-        raise ModelError(f"the URDF must be one tree; root links found: {roots}")
+        raise ModelError(f"{name}: the URDF must be one tree; root links found: {roots}")
     return roots[0]
 
 
@@ -137,7 +144,7 @@ def find_path(
     links = {link.name for link in urdf.robot.links}
     if ee_link not in links:
         raise URDFError(name, f"end-effector link {ee_link!r} not found (links: {sorted(links)})")
-    root = root_link(urdf)
+    root = root_link(urdf, name)
     base = root if base_link is None else base_link
     if base not in links:
         raise URDFError(name, f"base link {base!r} not found")
