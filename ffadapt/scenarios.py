@@ -1,0 +1,225 @@
+"""Scenarios: robot, true and planned parameters, start, trajectory, gains and steps.
+
+The ``"paper"`` scenario is §IV: the chaser of ``models/chaser.urdf`` holding the target,
+tracking a circle of radius 0.30 m inclined 30 deg about the inertial x axis, from rest with
+zero total momentum; true parameters from the URDF (Tables III-VI), planned ones with the
+target's parameters zero and the base's mass and inertia 0.8 x the true ones, centre of mass
+at the geometric centre. The choices the paper leaves open are documented on
+:func:`paper_scenario`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from . import paper
+from .controllers.adaptive import AdaptiveController
+from .exceptions import ConfigError
+from .gains import GAIN_SETS, Gains
+from .model import FreeFloatingRobot
+from .parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
+from .regressor import Regressor
+from .trajectory import InclinedCircle
+
+
+def planned_parameters(a_true: np.ndarray, base_scale: float = 0.8) -> np.ndarray:
+    """§IV planned model: target parameters zero; base mass and inertia ``base_scale`` x the
+    true ones, with the centre of mass at the base's geometric centre (its link origin)."""
+    m, _, Ic = dynamic_to_physical(a_true[:10])
+    base = physical_to_dynamic(base_scale * m, np.zeros(3), base_scale * Ic)
+    return np.concatenate([base, np.zeros(10)])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a closed-loop run needs besides the controller's own choices.
+
+    Attributes:
+        name: scenario name.
+        robot: the chaser (geometry; its uncertain links' URDF inertials are the default
+            ``a_true``).
+        phi0: (n,) initial joint angles, URDF order and sign [rad].
+        base_pose0: (7,) initial base pose (x y z qx qy qz qw).
+        a_true: (20,) true parameters of base and target (the plant).
+        a_nominal: (20,) planned parameters (the controller's initial estimate).
+        gains: controller gains.
+        circle: dict of :class:`~ffadapt.trajectory.InclinedCircle` settings (radius,
+            inclination, period, ramp, direction); start and orientation come from the start.
+        duration: [s]. dt: integration step [s]. mode: "continuous" or "sampled".
+        control_rate: [Hz] (sampled mode). record_dt: spacing of recorded rows [s].
+        reading: controller reading ("exact" or "printed"). dls_damping: [kg m].
+    """
+
+    name: str
+    robot: FreeFloatingRobot = field(compare=False, repr=False)
+    phi0: np.ndarray
+    base_pose0: np.ndarray
+    a_true: np.ndarray
+    a_nominal: np.ndarray
+    gains: Gains
+    circle: dict[str, float]
+    duration: float = 20.0
+    dt: float = 1e-3
+    mode: str = "continuous"
+    control_rate: float | None = None
+    record_dt: float | None = 0.01
+    reading: str = "exact"
+    dls_damping: float = 1e-6
+    regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.regressor is None:
+            object.__setattr__(self, "regressor", Regressor(self.robot))
+
+    def replace(self, **changes: object) -> Scenario:
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_parameters(
+        self, a_true: np.ndarray | None = None, a_nominal: np.ndarray | None = None
+    ) -> Scenario:
+        """A copy with other true and/or planned parameters."""
+        return self.replace(
+            a_true=self.a_true if a_true is None else np.asarray(a_true, dtype=float),
+            a_nominal=self.a_nominal if a_nominal is None else np.asarray(a_nominal, dtype=float),
+        )
+
+    # ------------------------------------------------------------------ derived
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Inverted-chain state at rest (zero momentum) at ``phi0``, ``base_pose0``."""
+        q_b = self.robot.base_configuration(self.base_pose0, self.phi0)
+        q_i, _ = self.robot.to_inverted(q_b)
+        return q_i, np.zeros(self.robot.inverted_model.nv)
+
+    def trajectory(self) -> InclinedCircle:
+        """The desired circle, starting at the initial end-effector pose."""
+        q_i, _ = self.initial_state()
+        return InclinedCircle(start=q_i[:3].copy(), quat=q_i[3:7].copy(), **self.circle)
+
+    def plant_model(self) -> pin.Model:
+        """The inverted model with the true parameters."""
+        return self.regressor.model_with(self.a_true)
+
+    def controller(self, adapt: bool = True, **kwargs: object) -> AdaptiveController:
+        """The paper's controller for this scenario, starting from the planned parameters."""
+        options = {"reading": self.reading, "dls_damping": self.dls_damping, **kwargs}
+        return AdaptiveController(
+            self.robot, self.gains, self.a_nominal, adapt=adapt, regressor=self.regressor, **options  # type: ignore[arg-type]
+        )
+
+    def true_urdf_xml(self) -> str:
+        """The base-rooted URDF with the uncertain links' inertials set to ``a_true``."""
+        from .urdf import to_xml, yourdfpy
+
+        urdf = yourdfpy.URDF(
+            robot=copy.deepcopy(self.robot.urdf.robot), build_scene_graph=False, load_meshes=False
+        )
+        by_name = {link.name: link for link in urdf.robot.links}
+        for b, name in enumerate(self.regressor.links):
+            m, c, Ic = dynamic_to_physical(self.a_true[10 * b : 10 * b + 10])
+            link = by_name[name]
+            origin = np.eye(4)
+            origin[:3, 3] = c
+            from yourdfpy import urdf as ud
+
+            link.inertial = ud.Inertial(origin=origin, mass=m, inertia=Ic)
+        return to_xml(urdf)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return PARAM_NAMES
+
+
+def paper_scenario(
+    *,
+    gains: str | Gains = "practical",
+    duration: float = 20.0,
+    dt: float = 1e-3,
+    mode: str = "continuous",
+    control_rate: float | None = None,
+    robot: FreeFloatingRobot | None = None,
+    seed: int | None = None,
+) -> Scenario:
+    """§IV of the paper (deterministic: ``seed`` is accepted for a uniform factory
+    signature and not used), with these choices of ours (not in the paper):
+
+    * start: base at the origin with identity attitude, joints at
+      :data:`ffadapt.paper.INITIAL_PHI`, at rest (zero momentum);
+    * circle: 0.30 m, 30 deg about the world x axis, through the initial end-effector
+      position (the centre 0.30 m along -x from it), one revolution per 10 s at full speed,
+      reached by a 2 s smoothstep ramp of the angular rate; desired orientation constant
+      (the initial one);
+    * duration 20 s; gains ``"practical"`` (the paper's with K_v's orientation entries 20
+      instead of 3000, see :meth:`Gains.practical`), step 1 ms, controller in the loop
+      (continuous mode); rows recorded every 10 ms.
+    """
+    robot = paper.load_paper_chaser() if robot is None else robot
+    if isinstance(gains, str):
+        if gains not in GAIN_SETS:
+            raise ConfigError(f"unknown gain set {gains!r}; known: {sorted(GAIN_SETS)}")
+        gains = GAIN_SETS[gains](robot.n)
+    reg = Regressor(robot)
+    a_true = reg.parameters_from_urdf()
+    return Scenario(
+        name="paper",
+        robot=robot,
+        phi0=np.asarray(paper.INITIAL_PHI, dtype=float).copy(),
+        base_pose0=np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+        a_true=a_true,
+        a_nominal=planned_parameters(a_true),
+        gains=gains,
+        circle={"radius": 0.30, "inclination": float(np.deg2rad(30.0)), "period": 10.0, "ramp": 2.0},
+        duration=duration,
+        dt=dt,
+        mode=mode,
+        control_rate=control_rate,
+        regressor=reg,
+    )
+
+
+def paper_printed_gains_scenario(**options: Any) -> Scenario:
+    """§IV with the gains exactly as printed (K_v orientation entries 3000 1/s) and the
+    0.1 ms step they need (README, "Gains and step")."""
+    options.setdefault("dt", 1e-4)
+    sc = paper_scenario(gains="paper", **options)
+    return sc.replace(name="paper-printed-gains")
+
+
+def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
+    """§IV with a random true target drawn from ``seed``: mass uniform in [70, 210] kg,
+    principal inertias the paper's scaled by mass/140 and by a factor uniform in [0.8, 1.2]
+    each (redrawn until the triangle inequality holds), centre-of-mass deviation uniform in
+    [-0.1, 0.1] m per axis. The planned model is the paper's (target zero, base 0.8x)."""
+    rng = np.random.default_rng(0 if seed is None else seed)
+    sc = paper_scenario(**options)
+    mass = rng.uniform(70.0, 210.0)
+    while True:
+        I = np.asarray(paper.TARGET_INERTIA) * mass / paper.TARGET_MASS * rng.uniform(0.8, 1.2, 3)
+        if 2 * I.max() <= I.sum():
+            break
+    com = rng.uniform(-0.1, 0.1, 3)
+    a_true = sc.a_true.copy()
+    a_true[10:] = physical_to_dynamic(mass, com, I)
+    return sc.replace(name="random-target", a_true=a_true)
+
+
+#: registry of named scenarios: name -> factory(**options) -> Scenario
+SCENARIOS: dict[str, Callable[..., Scenario]] = {
+    "paper": paper_scenario,
+    "paper-printed-gains": paper_printed_gains_scenario,
+    "random-target": random_target_scenario,
+}
+
+
+def get_scenario(name: str = "paper", **options: object) -> Scenario:
+    """A named scenario (see :data:`SCENARIOS`)."""
+    if name not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {name!r}; known: {sorted(SCENARIOS)}")
+    return SCENARIOS[name](**options)

@@ -1,0 +1,446 @@
+"""Fixed-step closed-loop simulation of the true plant under a :class:`Controller`.
+
+The plant is the inverted chain with the *true* parameters, integrated by forward dynamics
+(``aba``, no gravity, no external force). The closed-loop state is ``(q, v, x_c)`` with
+``x_c`` the controller's continuous state (estimates, integrated references).
+
+Integrator: classical RK4 on the configuration manifold, Munthe-Kaas form: each stage's
+configuration is ``q ⊕ Θ_i`` (``pin.integrate``) and its velocity is pulled back to the
+tangent space at ``q`` with the inverse right Jacobian of SE(3)'s exponential
+(``Jlog6(exp6(Θ))``), so the scheme is fourth order on SE(3) x R^n, not only on R^n.
+
+Modes:
+
+* ``"continuous"`` — the controller is evaluated at every RK4 stage and its state is
+  integrated with the plant (the paper's simulation).
+* ``"sampled"`` — the controller runs at ``control_rate`` [Hz]; its torque is held between
+  samples (zero-order hold) and its state advanced by the held rate (forward Euler over the
+  control period, as a discrete-time implementation would). The integration step ``dt``
+  may be finer than the control period, which must be a whole number of steps.
+
+The controller sees only the measured state and its own estimates, never the plant model.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers.base import ControlOutput, Controller, Measurement, Reference
+from .exceptions import ConfigError, SimulationDiverged
+from .model import FreeFloatingRobot
+
+MODES = ("continuous", "sampled")
+
+
+@dataclass
+class SimulationResult:
+    """Recorded samples of one run (arrays with time on axis 0), see :mod:`ffadapt.runfile`.
+
+    Attributes:
+        arrays: run-file arrays (``t``, ``base_pose``, ..., ``momentum``); ``a_true`` and
+            ``param_names`` and ``metadata`` are added by the caller that knows them.
+        complete: False if the run stopped early (diverged).
+        message: why it stopped early ("" if complete).
+        steps: integration steps taken.
+        wall_time: [s].
+    """
+
+    arrays: dict[str, np.ndarray]
+    complete: bool = True
+    message: str = ""
+    steps: int = 0
+    wall_time: float = 0.0
+    metadata: dict[str, object] = field(default_factory=dict)
+    run: Any = None  # the validated ffadapt.runfile.Run (set by simulate())
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+def check_settings(
+    dt: float, mode: str, control_rate: float | None, duration: float | None = None
+) -> int:
+    """Validate step, mode, control rate and duration; returns the steps per control period.
+
+    Raises:
+        ConfigError: naming the bad setting.
+    """
+    if mode not in MODES:
+        raise ConfigError(f"mode {mode!r} is not one of {MODES}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigError(f"dt must be a positive number of seconds, got {dt}")
+    if duration is not None:
+        if not (np.isfinite(duration) and duration > 0):
+            raise ConfigError(f"duration must be a positive number of seconds, got {duration}")
+        if round(duration / dt) < 1:
+            raise ConfigError(f"duration {duration:g} s is shorter than one step dt = {dt:g} s")
+    if mode == "continuous":
+        return 1
+    if control_rate is None or not (np.isfinite(control_rate) and control_rate > 0):
+        raise ConfigError(f"sampled mode needs a positive control rate [Hz], got {control_rate}")
+    ratio = 1.0 / (control_rate * dt)
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+        raise ConfigError(
+            f"control period 1/{control_rate:g} Hz = {1 / control_rate:g} s is not a whole "
+            f"number of steps dt = {dt:g} s"
+        )
+    return int(round(ratio))
+
+
+class _Recorder:
+    """Preallocated row storage for the run file (no per-sample list growth)."""
+
+    def __init__(self, rows: int, n: int, p: int) -> None:
+        shapes = {
+            "t": (), "base_pose": (7,), "base_twist": (6,), "phi": (n,), "dphi": (n,),
+            "tau": (n,), "ee_pose": (7,), "ee_twist": (6,), "ee_pose_des": (7,),
+            "ee_twist_des": (6,), "a_hat": (p,), "lyapunov": (), "momentum": (6,),
+        }
+        self.data = {k: np.full((rows, *s), np.nan) for k, s in shapes.items()}
+        self.k = 0
+
+    def trimmed(self) -> dict[str, np.ndarray]:
+        return {key: val[: self.k].copy() for key, val in self.data.items()}
+
+
+class Simulator:
+    """Closed loop of a plant (true parameters) and a controller.
+
+    Args:
+        robot: the robot (kinematics, conversions).
+        plant_model: the inverted model with the true parameters (e.g.
+            ``Regressor.model_with(a_true)``).
+        controller: a :class:`Controller`.
+        trajectory: ``t -> Reference``.
+        dt: integration step [s].
+        mode: ``"continuous"`` or ``"sampled"``.
+        control_rate: controller rate [Hz] (sampled mode).
+        record_dt: spacing of recorded rows [s], a multiple of the step (continuous) or of
+            the control period (sampled); default: every step / every control sample.
+        a_true: (p,) true parameters, only for the Lyapunov function of the record (the
+            controller never sees them).
+        check_limits: stop when a joint leaves its position limits.
+    """
+
+    def __init__(
+        self,
+        robot: FreeFloatingRobot,
+        plant_model: pin.Model,
+        controller: Controller,
+        trajectory: Callable[[float], Reference],
+        *,
+        dt: float,
+        mode: str = "continuous",
+        control_rate: float | None = None,
+        record_dt: float | None = None,
+        a_true: np.ndarray | None = None,
+        check_limits: bool = True,
+    ) -> None:
+        self.substeps = check_settings(dt, mode, control_rate)
+        self.robot = robot
+        self.plant = plant_model
+        self.pdata = plant_model.createData()
+        self.controller = controller
+        self.trajectory = trajectory
+        self.dt = float(dt)
+        self.mode = mode
+        self.control_rate = control_rate
+        base = self.dt * self.substeps  # the natural row spacing
+        if record_dt is None:
+            self.record_every = 1
+        else:
+            r = record_dt / base
+            if abs(r - round(r)) > 1e-6 * max(1.0, r) or round(r) < 1:
+                raise ConfigError(f"record_dt = {record_dt:g} s is not a multiple of {base:g} s")
+            self.record_every = int(round(r))
+        self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
+        self.check_limits = check_limits
+        self._Gamma = None
+        gains = getattr(controller, "gains", None)
+        if gains is not None and self.a_true is not None:
+            self._Gamma = gains.Gamma
+        self._tau_full = np.zeros(plant_model.nv)
+        n = robot.n
+        lo, hi = robot.limits.lower, robot.limits.upper
+        # inverted-chain coordinates: φ' = -reversed(φ)
+        self._lo_inv, self._hi_inv = -hi[::-1], -lo[::-1]
+        self.n = n
+
+    # ------------------------------------------------------------------ pieces
+    def _control(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> tuple[ControlOutput, Reference]:
+        ref = self.trajectory(t)
+        out = self.controller.compute(Measurement(t, q, v), ref, xc)
+        return out, ref
+
+    def _accel(self, q: np.ndarray, v: np.ndarray, tau_urdf: np.ndarray) -> np.ndarray:
+        self._tau_full[6:] = self.robot.phi_to_inverted(tau_urdf)
+        return pin.aba(self.plant, self.pdata, q, v, self._tau_full)
+
+    @staticmethod
+    def _pullback(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Rate of the tangent increment Θ at q for a velocity ``v`` at ``q ⊕ Θ``."""
+        out = v.copy()
+        out[:6] = pin.Jlog6(pin.exp6(theta[:6])) @ v[:6]
+        return out
+
+    def _rk4_step(
+        self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray,
+        held: ControlOutput | None, first: ControlOutput | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One RK4 step of (q, v[, x_c]); ``held`` is the zero-order-hold output (sampled
+        mode) and ``first`` the output already computed at (t, q, v, x_c) (continuous)."""
+        h = self.dt
+        m = self.plant
+
+        def f(ti: float, th: np.ndarray, vi: np.ndarray, xi: np.ndarray, out0: ControlOutput | None):
+            qi = pin.integrate(m, q, th) if th is not None else q
+            if held is not None:
+                out = held
+            else:
+                out = out0 if out0 is not None else self._control(ti, qi, vi, xi)[0]
+            ai = self._accel(qi, vi, out.tau)
+            dth = vi if th is None else self._pullback(th, vi)
+            dx = out.state_derivative if held is None else None
+            return dth, ai, dx
+
+        k1 = f(t, None, v, xc, first)
+        th2 = 0.5 * h * k1[0]
+        k2 = f(t + 0.5 * h, th2, v + 0.5 * h * k1[1], None if held is not None else xc + 0.5 * h * k1[2], None)
+        th3 = 0.5 * h * k2[0]
+        k3 = f(t + 0.5 * h, th3, v + 0.5 * h * k2[1], None if held is not None else xc + 0.5 * h * k2[2], None)
+        th4 = h * k3[0]
+        k4 = f(t + h, th4, v + h * k3[1], None if held is not None else xc + h * k3[2], None)
+        theta = (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        q_new = pin.integrate(m, q, theta)
+        v_new = v + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        if held is None:
+            xc_new = xc + (h / 6.0) * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        else:
+            xc_new = xc
+        return q_new, v_new, xc_new
+
+    def _record(self, rec: _Recorder, t: float, q: np.ndarray, v: np.ndarray, out: ControlOutput, ref: Reference, xc: np.ndarray) -> None:
+        k = rec.k
+        d = rec.data
+        robot = self.robot
+        q_b, v_b = robot.to_base(q, v)
+        Rb = pin.Quaternion(q_b[6], q_b[3], q_b[4], q_b[5]).toRotationMatrix()
+        Re = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        d["t"][k] = t
+        d["base_pose"][k] = q_b[:7]
+        d["base_twist"][k, :3] = Rb @ v_b[:3]
+        d["base_twist"][k, 3:] = Rb @ v_b[3:6]
+        d["phi"][k] = q_b[7:]
+        d["dphi"][k] = v_b[6:]
+        d["tau"][k] = out.tau
+        d["ee_pose"][k] = q[:7]
+        d["ee_twist"][k, :3] = Re @ v[:3]
+        d["ee_twist"][k, 3:] = Re @ v[3:6]
+        d["ee_pose_des"][k] = ref.pose
+        d["ee_twist_des"][k] = ref.twist
+        a_hat = self.controller.parameter_estimate(xc)
+        if a_hat is not None and d["a_hat"].shape[1] == len(a_hat):
+            d["a_hat"][k] = a_hat
+        if self._Gamma is not None and out.reference_velocity is not None and a_hat is not None:
+            s_full = out.reference_velocity - v
+            H = pin.crba(self.plant, self.pdata, q)
+            a_err = self.a_true - a_hat
+            d["lyapunov"][k] = 0.5 * s_full @ H @ s_full + 0.5 * a_err @ self._Gamma @ a_err
+        d["momentum"][k] = _world_momentum(self.plant, self.pdata, q, v)
+        rec.k += 1
+
+    def _check(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> str:
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.all(np.isfinite(xc))):
+            return f"non-finite state at t = {t:.6g} s"
+        if self.check_limits:
+            phi = q[7:]
+            bad = np.nonzero((phi < self._lo_inv) | (phi > self._hi_inv))[0]
+            if bad.size:
+                name = self.robot.inverted_joint_names[bad[0]]
+                return f"joint {name} left its position limits at t = {t:.6g} s"
+        return ""
+
+    # ------------------------------------------------------------------ run
+    def run(
+        self, q0: np.ndarray, v0: np.ndarray, duration: float, *,
+        progress: bool = False, raise_on_divergence: bool = False,
+    ) -> SimulationResult:
+        """Simulate from the inverted-chain state ``(q0, v0)`` for ``duration`` seconds.
+
+        A run that diverges (non-finite state, a joint beyond its limits, an error in the
+        controller) stops there; the result keeps the samples until then with
+        ``complete=False`` (or :class:`SimulationDiverged` carrying it, if asked).
+        """
+        check_settings(self.dt, self.mode, self.control_rate, duration)
+        steps = int(round(duration / self.dt))
+        ctrl_steps = steps // self.substeps
+        rows = ctrl_steps // self.record_every + 1
+        p = 0
+        probe = self.controller.parameter_estimate(np.zeros(self.controller.state_size()))
+        if probe is not None:
+            p = len(probe)
+        rec = _Recorder(rows, self.n, p)
+        q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        ref0 = self.trajectory(0.0)
+        xc = np.asarray(self.controller.initial_state(Measurement(0.0, q, v), ref0), dtype=float)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=ctrl_steps, unit="step", desc=self.mode, leave=False, mininterval=0.5, delay=1.0)
+        t0 = time.perf_counter()
+        message = ""
+        step = 0
+        try:
+            for c in range(ctrl_steps + 1):
+                t = c * self.substeps * self.dt
+                out, ref = self._control(t, q, v, xc)
+                if not np.all(np.isfinite(out.tau)):
+                    message = f"controller returned a non-finite torque at t = {t:.6g} s"
+                    break
+                if c % self.record_every == 0:
+                    self._record(rec, t, q, v, out, ref, xc)
+                if c == ctrl_steps:
+                    break
+                if self.mode == "sampled":
+                    for sub in range(self.substeps):
+                        q, v, _ = self._rk4_step(t + sub * self.dt, q, v, xc, out, None)
+                    xc = xc + (self.substeps * self.dt) * out.state_derivative
+                else:
+                    q, v, xc = self._rk4_step(t, q, v, xc, None, out)
+                step += self.substeps
+                message = self._check(t + self.substeps * self.dt, q, v, xc)
+                if message:
+                    break
+                if bar is not None:
+                    bar.update(1)
+        except (FloatingPointError, np.linalg.LinAlgError, ArithmeticError) as e:
+            message = f"numerical failure at t = {step * self.dt:.6g} s: {e}"
+        finally:
+            if bar is not None:
+                bar.close()
+        result = SimulationResult(
+            arrays=rec.trimmed(),
+            complete=not message,
+            message=message,
+            steps=step,
+            wall_time=time.perf_counter() - t0,
+        )
+        if message and raise_on_divergence:
+            raise SimulationDiverged(message, step * self.dt, result)
+        return result
+
+
+def _world_momentum(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """World linear momentum and angular momentum about the world origin."""
+    pin.computeCentroidalMomentum(model, data, q, v)  # also computes the centre of mass
+    h = data.hg  # about the centre of mass, world-aligned
+    lin, ang = h.linear, h.angular
+    c = data.com[0]
+    return np.concatenate([lin, ang + np.cross(c, lin)])
+
+
+def resolve_settings(
+    scenario: Any,
+    duration: float | None = None,
+    dt: float | None = None,
+    mode: str | None = None,
+    control_rate: float | None = None,
+) -> tuple[float, float, str, float | None]:
+    """``(duration, dt, mode, control_rate)`` with the scenario's defaults filled in
+    (sampled mode defaults to 1 kHz), validated by :func:`check_settings`."""
+    mode = scenario.mode if mode is None else mode
+    dt = scenario.dt if dt is None else dt
+    duration = scenario.duration if duration is None else duration
+    control_rate = scenario.control_rate if control_rate is None else control_rate
+    if mode == "continuous":
+        control_rate = None
+    elif control_rate is None:
+        control_rate = 1000.0
+    check_settings(dt, mode, control_rate, duration)
+    return duration, dt, mode, control_rate
+
+
+def simulate(
+    scenario: Any,
+    adapt: bool = True,
+    *,
+    controller: Controller | None = None,
+    duration: float | None = None,
+    dt: float | None = None,
+    mode: str | None = None,
+    control_rate: float | None = None,
+    record_dt: float | None = None,
+    progress: bool = False,
+    check_limits: bool = True,
+    extra_metadata: dict[str, object] | None = None,
+) -> SimulationResult:
+    """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's controller
+    (``adapt`` on or off) or with ``controller``; settings default to the scenario's.
+
+    Returns a :class:`SimulationResult` whose ``run`` is the validated
+    :class:`~ffadapt.runfile.Run` (incomplete if the run diverged) and ``metrics`` its
+    :func:`~ffadapt.metrics.summarize` figures.
+    """
+    from . import __version__
+    from .metrics import summarize
+    from .runfile import Run
+
+    ctrl = scenario.controller(adapt=adapt) if controller is None else controller
+    duration, dt, mode, control_rate = resolve_settings(scenario, duration, dt, mode, control_rate)
+    if record_dt is None:
+        record_dt = scenario.record_dt if mode == "continuous" else None
+    trajectory = scenario.trajectory()
+    sim = Simulator(
+        scenario.robot, scenario.plant_model(), ctrl, trajectory, dt=dt, mode=mode,
+        control_rate=control_rate, record_dt=record_dt, a_true=scenario.a_true,
+        check_limits=check_limits,
+    )
+    q0, v0 = scenario.initial_state()
+    result = sim.run(q0, v0, duration, progress=progress)
+    arrays = result.arrays
+    p = len(scenario.a_true)
+    if arrays["a_hat"].shape[1] != p:  # a controller without estimates
+        arrays["a_hat"] = np.full((arrays["t"].shape[0], p), np.nan)
+    arrays["a_true"] = np.asarray(scenario.a_true, dtype=float)
+    arrays["param_names"] = np.array(scenario.param_names)
+    gains = getattr(ctrl, "gains", None)
+    metadata: dict[str, object] = {
+        "scenario": scenario.name,
+        "ee_link": scenario.robot.ee_link,
+        "base_link": scenario.robot.base_link,
+        "joint_names": list(scenario.robot.joint_names),
+        "dt": dt,
+        "mode": mode,
+        "control_rate": control_rate,
+        "record_dt": record_dt,
+        "duration": duration,
+        "adapt": bool(getattr(ctrl, "adapt", False)),
+        "controller": type(ctrl).__name__,
+        "reading": getattr(ctrl, "reading", None),
+        "dls_damping": getattr(ctrl, "dls_damping", None),
+        "gains": gains.to_dict() if gains is not None else {},
+        "circle": {**scenario.circle, "center": trajectory.center.tolist()},
+        "versions": {
+            "ffadapt": __version__,
+            "pinocchio": pin.__version__,
+            "numpy": np.__version__,
+            "python": sys.version.split()[0],
+        },
+        "steps": result.steps,
+        "wall_time": result.wall_time,
+        "complete": result.complete,
+        "message": result.message,
+    }
+    if extra_metadata:
+        metadata.update(extra_metadata)
+    arrays["metadata"] = metadata  # type: ignore[assignment]
+    result.run = Run.from_mapping(arrays, source=f"<{scenario.name} run>")
+    result.metadata = metadata
+    result.metrics = summarize(result.run.to_arrays()) if result.run.num_samples else {}
+    return result
