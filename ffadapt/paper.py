@@ -24,9 +24,17 @@ TARGET_INERTIA = (18.0, 20.0, 22.0)
 BASE_COM_DEVIATION = (0.05, 0.0, 0.05)
 TARGET_COM_DEVIATION = (0.05, 0.0, -0.05)
 
-#: initial joint angles (URDF order and sign) [rad], chosen for a well-conditioned J*_e;
-#: see README "Modelling assumptions" for how and the resulting singular values
-INITIAL_PHI = np.zeros(7)
+#: initial joint angles (URDF order and sign) [rad]: the best of a search over random
+#: starts by the smallest singular value of J*_e along the whole kinematic path of the
+#: circle (README "Modelling assumptions"): σ_min(J*_e) = 0.073 at the start and at least
+#: 0.058 along the kinematic path of one revolution
+INITIAL_PHI = np.array([0.761, 2.017, -0.739, 1.972, 0.121, -1.048, 0.882])
+
+#: initial base attitude: rotated 30 deg about the world x axis, so that the base z axis
+#: (and joint 1, the shoulder roll) is normal to the plane of the paper's inclined circle;
+#: tracking the circle turns the base about that normal (conservation of angular momentum)
+#: and joint 1 can then follow it. Pose as x y z qx qy qz qw.
+INITIAL_BASE_POSE = np.array([0.0, 0.0, 0.0, np.sin(np.pi / 12), 0.0, 0.0, np.cos(np.pi / 12)])
 
 
 def load_paper_chaser() -> FreeFloatingRobot:

@@ -140,7 +140,7 @@ class Scenario:
 def paper_scenario(
     *,
     gains: str | Gains = "practical",
-    duration: float = 20.0,
+    duration: float = 32.0,
     dt: float = 1e-3,
     mode: str = "continuous",
     control_rate: float | None = None,
@@ -150,15 +150,16 @@ def paper_scenario(
     """§IV of the paper (deterministic: ``seed`` is accepted for a uniform factory
     signature and not used), with these choices of ours (not in the paper):
 
-    * start: base at the origin with identity attitude, joints at
-      :data:`ffadapt.paper.INITIAL_PHI`, at rest (zero momentum);
+    * start: base at the origin, attitude :data:`ffadapt.paper.INITIAL_BASE_POSE` (its z
+      axis normal to the circle's plane), joints at :data:`ffadapt.paper.INITIAL_PHI`, at
+      rest (zero momentum);
     * circle: 0.30 m, 30 deg about the world x axis, through the initial end-effector
-      position (the centre 0.30 m along -x from it), one revolution per 10 s at full speed,
+      position (the centre 0.30 m along -x from it), one revolution per 30 s at full speed,
       reached by a 2 s smoothstep ramp of the angular rate; desired orientation constant
       (the initial one);
-    * duration 20 s; gains ``"practical"`` (the paper's with K_v's orientation entries 20
-      instead of 3000, see :meth:`Gains.practical`), step 1 ms, controller in the loop
-      (continuous mode); rows recorded every 10 ms.
+    * duration 32 s (one revolution); gains ``"practical"`` (the paper's with K_v's
+      orientation entries 20 instead of 3000, see :meth:`Gains.practical`), step 1 ms,
+      controller in the loop (continuous mode); rows recorded every 10 ms.
     """
     robot = paper.load_paper_chaser() if robot is None else robot
     if isinstance(gains, str):
@@ -171,11 +172,11 @@ def paper_scenario(
         name="paper",
         robot=robot,
         phi0=np.asarray(paper.INITIAL_PHI, dtype=float).copy(),
-        base_pose0=np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+        base_pose0=np.asarray(paper.INITIAL_BASE_POSE, dtype=float).copy(),
         a_true=a_true,
         a_nominal=planned_parameters(a_true),
         gains=gains,
-        circle={"radius": 0.30, "inclination": float(np.deg2rad(30.0)), "period": 10.0, "ramp": 2.0},
+        circle={"radius": 0.30, "inclination": float(np.deg2rad(30.0)), "period": 30.0, "ramp": 2.0},
         duration=duration,
         dt=dt,
         mode=mode,

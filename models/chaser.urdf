@@ -26,7 +26,9 @@
     * The target is grasped rigidly with its geometric centre 0.464 m beyond the flange
       along the flange z axis (half its 0.828 m depth plus a 5 cm gripper gap), its axes
       aligned with the flange.
-    * Limits: roll joints +-170 deg, pitch joints +-120 deg, 1.5 rad/s, 50 N m.
+    * Limits: joint 1 (the shoulder roll) +-720 deg (two turns of cable wrap: tracking the
+      paper's circle turns the base about this axis by about one turn per revolution, see
+      README), roll joints 3 and 5 +-270 deg, pitch joints +-170 deg; 1.5 rad/s, 50 N m.
   The end-effector link for control is "ee" (massless tool frame on link 7).
   Geometry is primitive shapes only (boxes, cylinders, spheres): no meshes are needed.
 -->
@@ -79,7 +81,7 @@
     <child link="link1"/>
     <origin xyz="0.30 0 0.464" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+    <limit lower="-12.566" upper="12.566" velocity="1.5" effort="50"/>
   </joint>
   <link name="link1">
     <inertial>
@@ -99,7 +101,7 @@
     <child link="link2"/>
     <origin xyz="0 0 0.20" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
   </joint>
   <link name="link2">
     <inertial>
@@ -124,7 +126,7 @@
     <child link="link3"/>
     <origin xyz="0 0 0.40" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+    <limit lower="-4.712" upper="4.712" velocity="1.5" effort="50"/>
   </joint>
   <link name="link3">
     <inertial>
@@ -144,7 +146,7 @@
     <child link="link4"/>
     <origin xyz="0 0 0.30" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
   </joint>
   <link name="link4">
     <inertial>
@@ -169,7 +171,7 @@
     <child link="link5"/>
     <origin xyz="0 0 0.30" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+    <limit lower="-4.712" upper="4.712" velocity="1.5" effort="50"/>
   </joint>
   <link name="link5">
     <inertial>
@@ -189,7 +191,7 @@
     <child link="link6"/>
     <origin xyz="0 0 0.40" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
   </joint>
   <link name="link6">
     <inertial>
@@ -214,7 +216,7 @@
     <child link="link7"/>
     <origin xyz="0 0 0.10" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>
+    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
   </joint>
   <link name="link7">
     <inertial>
