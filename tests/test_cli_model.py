@@ -50,7 +50,7 @@ def test_model_warns_about_unlimited_joints(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     text = paper.CHASER_URDF.read_text(encoding="utf-8")
-    limit = '<limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>'
+    limit = '<limit lower="-12.566" upper="12.566" velocity="1.5" effort="50"/>'
     path = tmp_path / "unlimited.urdf"
     path.write_text(text.replace(limit, "", 1), encoding="utf-8")
     assert main(["model", str(path)]) == 0

@@ -20,7 +20,7 @@ from ffadapt.urdf import UnlimitedJointWarning
 CHASER = paper.CHASER_URDF.read_text(encoding="utf-8")
 LINK_INERTIA = '<inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>'
 BASE_INERTIA = '<inertia ixx="21.6" ixy="0.0" ixz="0.0" iyy="24.0" iyz="0.0" izz="26.4"/>'
-PITCH_LIMIT = '<limit lower="-2.094" upper="2.094" velocity="1.5" effort="50"/>'
+PITCH_LIMIT = '<limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>'
 ANTENNA = (
     '<link name="antenna"/>'
     '<joint name="antenna_mount" type="fixed"><parent link="base"/><child link="antenna"/>'

@@ -229,16 +229,14 @@ class AdaptiveController(Controller):
         return eta_L, etadot_L, s_L, np.concatenate([RT @ Ls_w[:3], RT @ Ls_w[3:]])
 
     def _pinv(self, H_em: np.ndarray) -> np.ndarray:
-        """Damped least-squares inverse ``H_em^T (H_em H_em^T + λ² I)^-1``; for λ = 0 the exact
-        pseudo-inverse from the SVD (not the normal equations, which square the condition
-        number)."""
+        """Damped least-squares inverse ``H_em^T (H_em H_em^T + λ² I)^-1``, computed from the
+        SVD as ``V diag(σ / (σ² + λ²)) U^T`` (the normal equations would square the condition
+        number); for λ = 0 the exact pseudo-inverse, refused when H_em is rank deficient."""
+        U, sv, Vt = np.linalg.svd(H_em, full_matrices=False)
         lam2 = self.dls_damping**2
-        if lam2 == 0.0:
-            U, sv, Vt = np.linalg.svd(H_em, full_matrices=False)
-            if sv[-1] <= 1e-10 * sv[0]:
-                raise SingularityError(
-                    f"H_em_hat is rank deficient (singular values {sv[-1]:.3g} .. {sv[0]:.3g}); "
-                    "set dls_damping > 0"
-                )
-            return Vt.T @ (U.T / sv[:, None])
-        return np.linalg.solve(H_em @ H_em.T + lam2 * np.eye(6), H_em).T
+        if lam2 == 0.0 and sv[-1] <= 1e-10 * sv[0]:
+            raise SingularityError(
+                f"H_em_hat is rank deficient (singular values {sv[-1]:.3g} .. {sv[0]:.3g}); "
+                "set dls_damping > 0"
+            )
+        return Vt.T @ ((sv / (sv * sv + lam2))[:, None] * U.T)
