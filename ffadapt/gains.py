@@ -84,15 +84,16 @@ class Gains:
         )
 
     @classmethod
-    def practical(cls, n: int = 7, K_o: float = 20.0) -> Gains:
-        """The paper's gains with the orientation entries of K_v lowered to ``K_o`` [1/s]
-        (default 20, the same as the position entries), so that a 1 ms step (and a 1 kHz
-        controller) can realise them. Everything else as printed."""
+    def practical(cls, n: int = 7, K_o: float = 20.0, feedback_scale: float = 10.0) -> Gains:
+        """The gains of the ``paper`` scenario: the paper's K_v with its orientation entries
+        lowered to ``K_o`` [1/s] (default 20, as the position entries), so that a 1 ms step
+        and a 1 kHz controller can realise them, and Λ, Λ_q ``feedback_scale`` (default 10)
+        times the paper's 0.3 and 0.2; Γ⁻¹ as printed. README "Gains and step" says why."""
         g = cls.paper(n)
         return cls(
             K_v=np.array([20.0, 20.0, 20.0, K_o, K_o, K_o]),
-            Lambda=g.Lambda,
-            Lambda_q=g.Lambda_q,
+            Lambda=feedback_scale * g.Lambda,
+            Lambda_q=feedback_scale * g.Lambda_q,
             Gamma_inv=g.Gamma_inv,
             name="practical",
             n=n,

@@ -16,8 +16,12 @@ from .controllers.base import Reference
 @dataclass(frozen=True)
 class InclinedCircle:
     """A circle of radius ``radius`` in the plane through ``start`` spanned by the world x
-    axis and the world y axis rotated by ``inclination`` about x (§IV: 0.30 m, 30 deg),
-    starting at ``start`` and at rest, orientation held constant at ``quat``.
+    axis ``u`` and the world y axis rotated by ``inclination`` about x, ``w`` (§IV: 0.30 m,
+    30 deg), starting at ``start`` and at rest, orientation held constant at ``quat``.
+
+    The point at angle θ is ``center + radius (cos(θ0 + θ) u + sin(θ0 + θ) w)``: the start
+    is the circle's point at ``start_angle`` θ0, so the centre is
+    ``start - radius (cos θ0 u + sin θ0 w)``.
 
     The angle θ(t) around the circle accelerates smoothly: its rate follows the smoothstep
     ``Ω (3u² - 2u³)``, ``u = t / ramp``, up to ``Ω = 2π / period`` at ``t = ramp``, then stays
@@ -27,7 +31,8 @@ class InclinedCircle:
         start: (3,) start point (the initial end-effector position) [m].
         quat: (4,) desired orientation (x y z w), constant.
         radius: [m]. inclination: [rad] about the world x axis. period: one revolution at
-        full speed [s]. ramp: [s]. direction: +1 or -1 (sense of rotation).
+        full speed [s]. ramp: [s]. direction: +1 or -1 (sense of rotation). start_angle:
+        θ0 [rad].
     """
 
     start: np.ndarray
@@ -37,6 +42,7 @@ class InclinedCircle:
     period: float = 10.0
     ramp: float = 2.0
     direction: float = 1.0
+    start_angle: float = 0.0
     _u: np.ndarray = field(init=False, repr=False)
     _w: np.ndarray = field(init=False, repr=False)
     _center: np.ndarray = field(init=False, repr=False)
@@ -47,7 +53,9 @@ class InclinedCircle:
         w = np.array([0.0, c, s])
         object.__setattr__(self, "_u", u)
         object.__setattr__(self, "_w", w)
-        object.__setattr__(self, "_center", np.asarray(self.start, dtype=float) - self.radius * u)
+        c0, s0 = np.cos(self.start_angle), np.sin(self.start_angle)
+        center = np.asarray(self.start, dtype=float) - self.radius * (c0 * u + s0 * w)
+        object.__setattr__(self, "_center", center)
 
     @property
     def center(self) -> np.ndarray:
@@ -70,7 +78,7 @@ class InclinedCircle:
 
     def __call__(self, t: float) -> Reference:
         th, dth, ddth = self.angle(t)
-        c, s = np.cos(th), np.sin(th)
+        c, s = np.cos(self.start_angle + th), np.sin(self.start_angle + th)
         r, u, w = self.radius, self._u, self._w
         pos = self._center + r * (c * u + s * w)
         vel = r * dth * (-s * u + c * w)

@@ -65,13 +65,16 @@ def test_paper_gains_are_the_printed_ones() -> None:
 
 
 def test_practical_gains() -> None:
-    """The paper's gains with K_v's orientation entries lowered (default 20)."""
+    """The paper's gains with K_v's orientation entries lowered (default 20) and Λ, Λ_q
+    scaled (default 10x); Γ⁻¹ as printed."""
     p, g = Gains.paper(), Gains.practical()
     assert g.name == "practical"
     np.testing.assert_array_equal(g.K_v, 20.0 * np.eye(6))
     np.testing.assert_array_equal(np.diag(Gains.practical(K_o=50.0).K_v), [20] * 3 + [50] * 3)
-    for name in ("Lambda", "Lambda_q", "Gamma_inv"):
-        np.testing.assert_array_equal(getattr(g, name), getattr(p, name))
+    np.testing.assert_array_equal(g.Lambda, 10.0 * p.Lambda)
+    np.testing.assert_array_equal(g.Lambda_q, 10.0 * p.Lambda_q)
+    np.testing.assert_array_equal(Gains.practical(feedback_scale=1.0).Lambda, p.Lambda)
+    np.testing.assert_array_equal(g.Gamma_inv, p.Gamma_inv)
     assert Gains.paper(n=6).Lambda_q.shape == (6, 6)
 
 
