@@ -101,12 +101,27 @@ def compute_dynamics(
     J_b = off.inverse().toActionMatrix() @ J_frame
     J_star_b = J_b[:, 6:] - J_b[:, :6] @ He_inv_Hem
     return Dynamics(
-        H=H, H_e=H_e, H_em=H_em, H_m=H_m, C=C, c_e=c_e, c_em=c_em, c_me=c_me, c_m=c_m,
-        J_star_e=J_star_e, L_e=L_e, H_star=H_star, c_star=c_star, J_b=J_b, J_star_b=J_star_b,
+        H=H,
+        H_e=H_e,
+        H_em=H_em,
+        H_m=H_m,
+        C=C,
+        c_e=c_e,
+        c_em=c_em,
+        c_me=c_me,
+        c_m=c_m,
+        J_star_e=J_star_e,
+        L_e=L_e,
+        H_star=H_star,
+        c_star=c_star,
+        J_b=J_b,
+        J_star_b=J_star_b,
     )
 
 
-def spatial_momentum_world(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def spatial_momentum_world(
+    model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray
+) -> np.ndarray:
     """Total momentum in the world frame: linear [kg m/s], then angular about the world
     origin [kg m^2/s] (any free-flyer model of the robot)."""
     pin.forwardKinematics(model, data, q, v)

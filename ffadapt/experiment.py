@@ -29,7 +29,9 @@ def prepare_output(out: str | Path, force: bool) -> Path:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"output path {out} exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not force:
-        raise ConfigError(f"output directory {out} exists and is not empty (use --force to overwrite)")
+        raise ConfigError(
+            f"output directory {out} exists and is not empty (use --force to overwrite)"
+        )
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
@@ -67,7 +69,9 @@ def run_comparison(
         raise ConfigError(f"adapt must be both, on or off, got {adapt!r}")
     if fmt not in ("png", "pdf", "svg"):
         raise ConfigError(f"figure format must be png, pdf or svg, got {fmt!r}")
-    resolve_settings(scenario, **{k: settings.get(k) for k in ("duration", "dt", "mode", "control_rate")})
+    resolve_settings(
+        scenario, **{k: settings.get(k) for k in ("duration", "dt", "mode", "control_rate")}
+    )
     out = prepare_output(out, force)
     labels = [k for k, on in RUNS.items() if adapt == "both" or (adapt == "on") == on]
     (out / "robot.urdf").write_text(scenario.true_urdf_xml(), encoding="utf-8")
@@ -82,13 +86,29 @@ def run_comparison(
         results[label] = res
         if log:
             m = res.metrics
+            err = 1e3 * m.get("final_second_rms_position_error", np.nan)
             log(
-                f"  {label}: final-second RMS position error {1e3 * m.get('final_second_rms_position_error', np.nan):.3f} mm, "
-                f"{res.steps} steps in {res.wall_time:.1f} s" + ("" if res.complete else f" -- STOPPED: {res.message}")
+                f"  {label}: final-second RMS position error {err:.3f} mm, "
+                f"{res.steps} steps in {res.wall_time:.1f} s"
+                + ("" if res.complete else f" -- STOPPED: {res.message}")
             )
     summary = {
         "scenario": scenario.name,
-        "settings": {k: v for k, v in results[labels[0]].metadata.items() if k in ("dt", "mode", "control_rate", "duration", "record_dt", "gains", "reading", "dls_damping")},
+        "settings": {
+            k: v
+            for k, v in results[labels[0]].metadata.items()
+            if k
+            in (
+                "dt",
+                "mode",
+                "control_rate",
+                "duration",
+                "record_dt",
+                "gains",
+                "reading",
+                "dls_damping",
+            )
+        },
         "runs": {
             label: {
                 "complete": r.complete,
@@ -105,13 +125,16 @@ def run_comparison(
         a = results["adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         b = results["non_adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         summary["improvement_final_second_rms_position"] = float(b / a) if a > 0 else None
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json), encoding="utf-8")
+    (out / "summary.json").write_text(
+        json.dumps(summary, indent=2, default=_json), encoding="utf-8"
+    )
     write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
     failed = [(k, r) for k, r in results.items() if not r.complete]
     if failed:
         label, r = failed[0]
         raise SimulationDiverged(
-            f"{label} run stopped early: {r.message}; what was simulated is kept in {out / label / RUN_FILE_NAME}",
+            f"{label} run stopped early: {r.message}; "
+            f"what was simulated is kept in {out / label / RUN_FILE_NAME}",
             float(r.run.t[-1]) if r.run.num_samples else 0.0,
             r,
         )

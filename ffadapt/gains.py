@@ -103,7 +103,11 @@ class Gains:
         """Diagonals (or full matrices when not diagonal) for run-file metadata."""
 
         def enc(M: np.ndarray) -> object:
-            return np.diag(M).tolist() if np.count_nonzero(M - np.diag(np.diag(M))) == 0 else M.tolist()
+            return (
+                np.diag(M).tolist()
+                if np.count_nonzero(M - np.diag(np.diag(M))) == 0
+                else M.tolist()
+            )
 
         return {
             "name": self.name,

@@ -62,11 +62,17 @@ def summarize(arrays: Mapping[str, np.ndarray], last: float = 1.0) -> dict[str, 
         _, c_tru, _ = dynamic_to_physical(tru)
         out[f"final_{body}_com_error"] = float(np.linalg.norm(c_est - c_tru))
     out["final_parameter_error"] = float(np.linalg.norm(final - a_true) / np.linalg.norm(a_true))
-    out["max_joint_rate"] = float(np.abs(arrays["dphi"]).max()) if arrays["dphi"].size else float("nan")
-    out["max_momentum"] = float(np.linalg.norm(arrays["momentum"], axis=1).max()) if t.size else float("nan")
+    out["max_joint_rate"] = (
+        float(np.abs(arrays["dphi"]).max()) if arrays["dphi"].size else float("nan")
+    )
+    out["max_momentum"] = (
+        float(np.linalg.norm(arrays["momentum"], axis=1).max()) if t.size else float("nan")
+    )
     lyap = arrays["lyapunov"]
     if lyap.size and np.all(np.isfinite(lyap)):
         out["lyapunov_initial"] = float(lyap[0])
         out["lyapunov_final"] = float(lyap[-1])
-        out["lyapunov_max_increase"] = float(max(0.0, np.max(np.diff(lyap)))) if lyap.size > 1 else 0.0
+        out["lyapunov_max_increase"] = (
+            float(max(0.0, np.max(np.diff(lyap)))) if lyap.size > 1 else 0.0
+        )
     return out

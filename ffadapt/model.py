@@ -108,7 +108,10 @@ class FreeFloatingRobot:
         self.n = len(movable)
         self.joint_names = [j.name for j in movable]
         self.inverted_joint_names = self.joint_names[::-1]
-        for model, order in ((self.base_model, self.joint_names), (self.inverted_model, self.inverted_joint_names)):
+        for model, order in (
+            (self.base_model, self.joint_names),
+            (self.inverted_model, self.inverted_joint_names),
+        ):
             names = list(model.names)[2:]
             if names != order or model.nv != 6 + self.n or model.nq != 7 + self.n:
                 raise ModelError(
@@ -247,11 +250,16 @@ class FreeFloatingRobot:
         return q_base, np.concatenate([v_b, self.phi_from_inverted(v[6:])])
 
     def inverted_state_from_ee(
-        self, ee_pose: np.ndarray, phi: np.ndarray, ee_twist: np.ndarray | None = None,
+        self,
+        ee_pose: np.ndarray,
+        phi: np.ndarray,
+        ee_twist: np.ndarray | None = None,
         dphi: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Inverted state from end-effector pose/twist (LOCAL) and φ, φ̇ in URDF order and sign."""
-        q = np.concatenate([_check_pose(ee_pose, "ee_pose"), self.phi_to_inverted(self._check_n(phi, "phi"))])
+        q = np.concatenate(
+            [_check_pose(ee_pose, "ee_pose"), self.phi_to_inverted(self._check_n(phi, "phi"))]
+        )
         if ee_twist is None:
             return q, None
         dphi = np.zeros(self.n) if dphi is None else self._check_n(dphi, "dphi")
@@ -278,8 +286,10 @@ class FreeFloatingRobot:
         from .dynamics import compute_dynamics
 
         lines = [f"robot {self.name!r} from {self.source}"]
-        lines.append(f"  base link {self.base_link!r}, end-effector link {self.ee_link!r}, "
-                     f"target link {self.target_link!r}")
+        lines.append(
+            f"  base link {self.base_link!r}, end-effector link {self.ee_link!r}, "
+            f"target link {self.target_link!r}"
+        )
         lines.append("  links with mass (URDF):")
         for link in self.urdf.robot.links:
             if link.inertial is not None and link.inertial.mass:
@@ -299,8 +309,10 @@ class FreeFloatingRobot:
         dyn = compute_dynamics(self, q_i, np.zeros(6 + self.n))
         sv = np.linalg.svd(dyn.J_star_e, compute_uv=False)
         lines.append(f"  at φ0 = {np.array2string(phi, precision=4)} rad:")
-        lines.append(f"    cond(H) = {np.linalg.cond(dyn.H):.4g}, "
-                     f"σ_min(J*_e) = {sv[-1]:.4g}, σ_max(J*_e) = {sv[0]:.4g}")
+        lines.append(
+            f"    cond(H) = {np.linalg.cond(dyn.H):.4g}, "
+            f"σ_min(J*_e) = {sv[-1]:.4g}, σ_max(J*_e) = {sv[0]:.4g}"
+        )
         return "\n".join(lines)
 
 

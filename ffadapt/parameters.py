@@ -153,7 +153,7 @@ def link_parameters(urdf_link: object) -> np.ndarray:
 
 
 def describe(a: np.ndarray) -> dict[str, dict[str, object]]:
-    """Physical form of ``a`` per body: ``{"base": {"mass":..., "com":[...], "inertia":[[...]]}}``."""
+    """Physical form of ``a`` per body: ``{"base": {"mass", "com", "inertia"}, "target": ...}``."""
     a = np.asarray(a, dtype=float)
     out = {}
     for b, body in enumerate(BODIES):

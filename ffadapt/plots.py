@@ -15,10 +15,10 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only; no display needed
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .metrics import orientation_error_angle, position_error  # noqa: E402
+from .metrics import orientation_error_angle, position_error
 
 #: colours and styles as in the paper's figures: desired red, non-adaptive green, adaptive blue
 STYLE = {
@@ -82,7 +82,12 @@ def fig6_parameters(runs: Mapping[str, Any]) -> plt.Figure:
     """Mass and principal-axis inertias of base and target: estimates against truth
     (paper Fig. 6). Inertias are about the link frame origin (the geometric centre), the
     linear parameters the controller adapts."""
-    cols = (("mass [kg]", 0), ("$I_{xx}$ [kg m$^2$]", 4), ("$I_{yy}$ [kg m$^2$]", 6), ("$I_{zz}$ [kg m$^2$]", 9))
+    cols = (
+        ("mass [kg]", 0),
+        ("$I_{xx}$ [kg m$^2$]", 4),
+        ("$I_{yy}$ [kg m$^2$]", 6),
+        ("$I_{zz}$ [kg m$^2$]", 9),
+    )
     fig, axes = plt.subplots(2, 4, figsize=(11.0, 4.8), sharex=True)
     for row, body in enumerate(("base", "target")):
         for col, (name, k) in enumerate(cols):
@@ -104,10 +109,16 @@ def fig6_parameters(runs: Mapping[str, Any]) -> plt.Figure:
     return fig
 
 
-FIGURES = {"fig4_trajectory": fig4_trajectory, "fig5_error": fig5_error, "fig6_parameters": fig6_parameters}
+FIGURES = {
+    "fig4_trajectory": fig4_trajectory,
+    "fig5_error": fig5_error,
+    "fig6_parameters": fig6_parameters,
+}
 
 
-def write_figures(runs: Mapping[str, Any], out_dir: str | Path, fmt: str = "png", dpi: int = 120) -> list[Path]:
+def write_figures(
+    runs: Mapping[str, Any], out_dir: str | Path, fmt: str = "png", dpi: int = 120
+) -> list[Path]:
     """Write Figs. 4-6 as ``out_dir/<name>.<fmt>``; returns the paths."""
     out = []
     for name, make in FIGURES.items():

@@ -111,7 +111,12 @@ class Scenario:
         """The paper's controller for this scenario, starting from the planned parameters."""
         options = {"reading": self.reading, "dls_damping": self.dls_damping, **kwargs}
         return AdaptiveController(
-            self.robot, self.gains, self.a_nominal, adapt=adapt, regressor=self.regressor, **options  # type: ignore[arg-type]
+            self.robot,
+            self.gains,
+            self.a_nominal,
+            adapt=adapt,
+            regressor=self.regressor,
+            **options,  # type: ignore[arg-type]
         )
 
     def true_urdf_xml(self) -> str:
@@ -176,7 +181,12 @@ def paper_scenario(
         a_true=a_true,
         a_nominal=planned_parameters(a_true),
         gains=gains,
-        circle={"radius": 0.30, "inclination": float(np.deg2rad(30.0)), "period": 30.0, "ramp": 2.0},
+        circle={
+            "radius": 0.30,
+            "inclination": float(np.deg2rad(30.0)),
+            "period": 30.0,
+            "ramp": 2.0,
+        },
         duration=duration,
         dt=dt,
         mode=mode,
@@ -191,6 +201,17 @@ def paper_printed_gains_scenario(**options: Any) -> Scenario:
     options.setdefault("dt", 1e-4)
     sc = paper_scenario(gains="paper", **options)
     return sc.replace(name="paper-printed-gains")
+
+
+def paper_fast_adaptation_scenario(**options: Any) -> Scenario:
+    """§IV with the ``practical`` gains and Γ⁻¹ ten times the paper's: the same experiment
+    with faster adaptation (README, "Gains and step")."""
+    sc = paper_scenario(**options)
+    g = sc.gains
+    fast = Gains(
+        g.K_v, g.Lambda, g.Lambda_q, 10.0 * g.Gamma_inv, name="practical-fast-adaptation", n=g.n
+    )
+    return sc.replace(name="paper-fast-adaptation", gains=fast)
 
 
 def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
@@ -215,6 +236,7 @@ def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "paper": paper_scenario,
     "paper-printed-gains": paper_printed_gains_scenario,
+    "paper-fast-adaptation": paper_fast_adaptation_scenario,
     "random-target": random_target_scenario,
 }
 

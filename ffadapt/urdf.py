@@ -162,7 +162,9 @@ def find_path(
     joints.reverse()
     path_links = (base, *[j.child for j in joints])
     if not joints:
-        raise URDFError(name, f"no serial path from {base!r} to {ee_link!r}: they are the same link")
+        raise URDFError(
+            name, f"no serial path from {base!r} to {ee_link!r}: they are the same link"
+        )
     on_path = {j.name for j in joints}
     for j in urdf.robot.joints:
         if j.type in MOVABLE_TYPES and j.name not in on_path:
@@ -238,7 +240,9 @@ def reroot(urdf: yourdfpy.URDF, path: ChainPath) -> tuple[yourdfpy.URDF, dict[st
     K = len(path.joints)
     offset: dict[str, np.ndarray] = {links[K]: np.eye(4)}
     for i in range(K, 0, -1):
-        T_i = np.asarray(path.joints[i - 1].origin if path.joints[i - 1].origin is not None else np.eye(4))
+        T_i = np.asarray(
+            path.joints[i - 1].origin if path.joints[i - 1].origin is not None else np.eye(4)
+        )
         offset[links[i - 1]] = np.linalg.inv(T_i)
 
     path_names = {j.name for j in path.joints}
@@ -272,7 +276,9 @@ def reroot(urdf: yourdfpy.URDF, path: ChainPath) -> tuple[yourdfpy.URDF, dict[st
             continue
         T = offset[link.name]
         if link.inertial is not None:
-            link.inertial = dataclasses.replace(link.inertial, origin=_apply(T, link.inertial.origin))
+            link.inertial = dataclasses.replace(
+                link.inertial, origin=_apply(T, link.inertial.origin)
+            )
         link.visuals = [dataclasses.replace(v, origin=_apply(T, v.origin)) for v in link.visuals]
         link.collisions = [
             dataclasses.replace(c, origin=_apply(T, c.origin)) for c in link.collisions
@@ -292,8 +298,10 @@ def to_xml(urdf: yourdfpy.URDF) -> str:
 def strip_geometry(urdf: yourdfpy.URDF, keep_primitives: bool = True) -> None:
     """Remove mesh visuals/collisions in place (keeps boxes, cylinders, spheres if asked)."""
     for link in urdf.robot.links:
+
         def ok(g: ud.Geometry | None) -> bool:
             return keep_primitives and g is not None and g.mesh is None
+
         link.visuals = [v for v in link.visuals if ok(v.geometry)]
         link.collisions = [c for c in link.collisions if ok(c.geometry)]
 
@@ -309,15 +317,23 @@ def box_link(
     """A box-shaped link; ``inertia`` (Ixx, Iyy, Izz about the CoM) defaults to the uniform box."""
     a, b, c = size
     if inertia is None:
-        inertia = (mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12)
+        inertia = (
+            mass * (b * b + c * c) / 12,
+            mass * (a * a + c * c) / 12,
+            mass * (a * a + b * b) / 12,
+        )
     origin = np.eye(4)
     origin[:3, 3] = com
     geometry = ud.Geometry(box=ud.Box(size=np.asarray(size, dtype=float)))
     material = ud.Material(name=f"{name}_color", color=ud.Color(rgba=np.asarray(rgba, dtype=float)))
     return ud.Link(
         name=name,
-        inertial=ud.Inertial(origin=origin, mass=float(mass), inertia=np.diag(inertia).astype(float)),
-        visuals=[ud.Visual(name=f"{name}_visual", origin=np.eye(4), geometry=geometry, material=material)],
+        inertial=ud.Inertial(
+            origin=origin, mass=float(mass), inertia=np.diag(inertia).astype(float)
+        ),
+        visuals=[
+            ud.Visual(name=f"{name}_visual", origin=np.eye(4), geometry=geometry, material=material)
+        ],
         collisions=[],
     )
 
@@ -362,7 +378,10 @@ def mount_arm(
             j.limit = None
             j.mimic = None
     robot.links = [base, *robot.links]
-    robot.joints = [fixed_joint(f"{base.name}_mount", base.name, arm_root, mount_xyz), *robot.joints]
+    robot.joints = [
+        fixed_joint(f"{base.name}_mount", base.name, arm_root, mount_xyz),
+        *robot.joints,
+    ]
     if target is not None:
         robot.links.append(target)
         robot.joints.append(fixed_joint("grasp", arm_tip, target.name, grasp_xyz))

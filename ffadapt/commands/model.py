@@ -11,12 +11,18 @@ from ..model import FreeFloatingRobot
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("model", help="print the model summary of a chaser URDF")
-    p.add_argument("urdf", nargs="?", default=None,
-                   help="URDF file (default: the paper's chaser in models/)")
-    p.add_argument("--ee", default=None, metavar="LINK",
-                   help=f"end-effector link (default: {paper.EE_LINK!r})")
-    p.add_argument("--target", default=None, metavar="LINK",
-                   help="grasped target link (default for the paper's chaser: 'target')")
+    p.add_argument(
+        "urdf", nargs="?", default=None, help="URDF file (default: the paper's chaser in models/)"
+    )
+    p.add_argument(
+        "--ee", default=None, metavar="LINK", help=f"end-effector link (default: {paper.EE_LINK!r})"
+    )
+    p.add_argument(
+        "--target",
+        default=None,
+        metavar="LINK",
+        help="grasped target link (default for the paper's chaser: 'target')",
+    )
     p.set_defaults(func=run)
 
 

@@ -16,20 +16,56 @@ def register(sub: argparse._SubParsersAction) -> None:
         "robot.urdf, adaptive/trajectory.npz, non_adaptive/trajectory.npz, summary.json, "
         "fig4_trajectory, fig5_error, fig6_parameters.",
     )
-    p.add_argument("--scenario", default="paper", metavar="NAME",
-                   help=f"scenario name (default: paper; known: {', '.join(sorted(SCENARIOS))})")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated time [s] (default: the scenario's)")
-    p.add_argument("--dt", type=float, default=None, metavar="S", help="integration step [s] (default: the scenario's)")
-    p.add_argument("--mode", choices=("continuous", "sampled"), default=None,
-                   help="controller inside RK4 (continuous) or at --control-rate with torque held (sampled)")
-    p.add_argument("--control-rate", type=float, default=None, metavar="HZ",
-                   help="controller rate in sampled mode [Hz] (default 1000)")
-    p.add_argument("--adapt", choices=("both", "on", "off"), default="both",
-                   help="run the adaptive controller, the non-adaptive one, or both (default)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: runs/<scenario>)")
+    p.add_argument(
+        "--scenario",
+        default="paper",
+        metavar="NAME",
+        help=f"scenario name (default: paper; known: {', '.join(sorted(SCENARIOS))})",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated time [s] (default: the scenario's)",
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        metavar="S",
+        help="integration step [s] (default: the scenario's)",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("continuous", "sampled"),
+        default=None,
+        help="controller inside RK4 (continuous) or at --control-rate with torque held (sampled)",
+    )
+    p.add_argument(
+        "--control-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="controller rate in sampled mode [Hz] (default 1000)",
+    )
+    p.add_argument(
+        "--adapt",
+        choices=("both", "on", "off"),
+        default="both",
+        help="run the adaptive controller, the non-adaptive one, or both (default)",
+    )
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="output directory (default: runs/<scenario>)"
+    )
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format")
-    p.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of the scenario's random choices (scenarios that have any, e.g. random-target)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the scenario's random choices (scenarios that have any, e.g. random-target)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no log lines")
     p.set_defaults(func=run)
@@ -46,17 +82,35 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(msg, file=sys.stderr)
 
-    settings = {k: v for k, v in (("duration", args.duration), ("dt", args.dt), ("mode", args.mode),
-                                  ("control_rate", args.control_rate)) if v is not None}
+    settings = {
+        k: v
+        for k, v in (
+            ("duration", args.duration),
+            ("dt", args.dt),
+            ("mode", args.mode),
+            ("control_rate", args.control_rate),
+        )
+        if v is not None
+    }
     results = run_comparison(
-        scenario, out, adapt=args.adapt, fmt=args.format, force=args.force,
-        progress=not args.quiet, log=log, extra_metadata={"seed": args.seed}, **settings,
+        scenario,
+        out,
+        adapt=args.adapt,
+        fmt=args.format,
+        force=args.force,
+        progress=not args.quiet,
+        log=log,
+        extra_metadata={"seed": args.seed},
+        **settings,
     )
     if not args.quiet:
-        print(f"wrote {out}: robot.urdf, {', '.join(f'{k}/trajectory.npz' for k in results)}, summary.json, figures")
+        runs = ", ".join(f"{k}/trajectory.npz" for k in results)
+        print(f"wrote {out}: robot.urdf, {runs}, summary.json, figures")
         for label, r in results.items():
             m = r.metrics
-            print(f"{label:>13s}: RMS position error {1e3 * m['rms_position_error']:.3f} mm, "
-                  f"final-second RMS {1e3 * m['final_second_rms_position_error']:.3f} mm, "
-                  f"final orientation error {m['final_orientation_error']:.3g} rad")
+            print(
+                f"{label:>13s}: RMS position error {1e3 * m['rms_position_error']:.3f} mm, "
+                f"final-second RMS {1e3 * m['final_second_rms_position_error']:.3f} mm, "
+                f"final orientation error {m['final_orientation_error']:.3g} rad"
+            )
     return 0
