@@ -23,6 +23,7 @@ The controller sees only the measured state and its own estimates, never the pla
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -31,9 +32,10 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from threadpoolctl import threadpool_limits
 
-from .controllers.base import ControlOutput, Controller, Measurement, Reference
-from .exceptions import ConfigError, SimulationDiverged
+from .controllers.base import Controller, ControlOutput, Measurement, Reference
+from .exceptions import ConfigError, FFAdaptError, SimulationDiverged
 from .model import FreeFloatingRobot
 
 MODES = ("continuous", "sampled")
@@ -89,7 +91,7 @@ def check_settings(
             f"control period 1/{control_rate:g} Hz = {1 / control_rate:g} s is not a whole "
             f"number of steps dt = {dt:g} s"
         )
-    return int(round(ratio))
+    return round(ratio)
 
 
 class _Recorder:
@@ -97,9 +99,19 @@ class _Recorder:
 
     def __init__(self, rows: int, n: int, p: int) -> None:
         shapes = {
-            "t": (), "base_pose": (7,), "base_twist": (6,), "phi": (n,), "dphi": (n,),
-            "tau": (n,), "ee_pose": (7,), "ee_twist": (6,), "ee_pose_des": (7,),
-            "ee_twist_des": (6,), "a_hat": (p,), "lyapunov": (), "momentum": (6,),
+            "t": (),
+            "base_pose": (7,),
+            "base_twist": (6,),
+            "phi": (n,),
+            "dphi": (n,),
+            "tau": (n,),
+            "ee_pose": (7,),
+            "ee_twist": (6,),
+            "ee_pose_des": (7,),
+            "ee_twist_des": (6,),
+            "a_hat": (p,),
+            "lyapunov": (),
+            "momentum": (6,),
         }
         self.data = {k: np.full((rows, *s), np.nan) for k, s in shapes.items()}
         self.k = 0
@@ -157,7 +169,7 @@ class Simulator:
             r = record_dt / base
             if abs(r - round(r)) > 1e-6 * max(1.0, r) or round(r) < 1:
                 raise ConfigError(f"record_dt = {record_dt:g} s is not a multiple of {base:g} s")
-            self.record_every = int(round(r))
+            self.record_every = round(r)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
         self.check_limits = check_limits
         self._Gamma = None
@@ -169,11 +181,26 @@ class Simulator:
         lo, hi = robot.limits.lower, robot.limits.upper
         # inverted-chain coordinates: φ' = -reversed(φ)
         self._lo_inv, self._hi_inv = -hi[::-1], -lo[::-1]
+        self._limits = list(zip(self._lo_inv.tolist(), self._hi_inv.tolist()))
         self.n = n
+        # the last two (t, Reference): RK4's two mid-step stages share a time, and its last
+        # stage is the next step's first (the trajectory is a function of t alone)
+        self._refs: list[tuple[float, Reference]] = []
+        self._rk4_weights = (self.dt / 6.0) * np.array([1.0, 2.0, 2.0, 1.0])
 
     # ------------------------------------------------------------------ pieces
-    def _control(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> tuple[ControlOutput, Reference]:
+    def _reference(self, t: float) -> Reference:
+        for tk, ref in self._refs:
+            if tk == t:
+                return ref
         ref = self.trajectory(t)
+        self._refs = [self._refs[-1], (t, ref)] if self._refs else [(t, ref)]
+        return ref
+
+    def _control(
+        self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray
+    ) -> tuple[ControlOutput, Reference]:
+        ref = self._reference(t)
         out = self.controller.compute(Measurement(t, q, v), ref, xc)
         return out, ref
 
@@ -185,62 +212,80 @@ class Simulator:
     def _pullback(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Rate of the tangent increment Θ at q for a velocity ``v`` at ``q ⊕ Θ``."""
         out = v.copy()
-        out[:6] = pin.Jlog6(pin.exp6(theta[:6])) @ v[:6]
+        out[:6] = pin.Jlog6(pin.exp6(theta[:6])).dot(v[:6])
         return out
 
     def _rk4_step(
-        self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray,
-        held: ControlOutput | None, first: ControlOutput | None,
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        xc: np.ndarray,
+        held: ControlOutput | None,
+        first: ControlOutput | None,
+        t_end: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One RK4 step of (q, v[, x_c]); ``held`` is the zero-order-hold output (sampled
-        mode) and ``first`` the output already computed at (t, q, v, x_c) (continuous)."""
-        h = self.dt
-        m = self.plant
+        mode) and ``first`` the output already computed at (t, q, v, x_c) (continuous).
+        ``t_end`` is ``t + dt`` as the caller computes the next step's time (default
+        ``t + dt``), so that the last stage and the next step's first see the same time.
 
-        def f(ti: float, th: np.ndarray, vi: np.ndarray, xi: np.ndarray, out0: ControlOutput | None):
-            qi = pin.integrate(m, q, th) if th is not None else q
-            if held is not None:
-                out = held
-            else:
-                out = out0 if out0 is not None else self._control(ti, qi, vi, xi)[0]
-            ai = self._accel(qi, vi, out.tau)
-            dth = vi if th is None else self._pullback(th, vi)
-            dx = out.state_derivative if held is None else None
-            return dth, ai, dx
+        Classical RK4 on ``z = [Θ; v; x_c]`` (``x_c`` in continuous mode only) from
+        ``z0 = [0; v; x_c]``, the configuration being ``q ⊕ Θ``: stage i is evaluated at
+        ``z_i = z0 + c_i k_{i-1}`` and returns ``k_i = [pullback(Θ_i, v_i); aba(q ⊕ Θ_i, v_i,
+        τ_i); xdot_c,i]``; the step is ``z0 + dt/6 (k_1 + 2 k_2 + 2 k_3 + k_4)``.
+        """
+        h, m, pd, tau, nv = self.dt, self.plant, self.pdata, self._tau_full, self.plant.nv
+        h2 = 0.5 * h
+        t_end = t + h if t_end is None else t_end
+        continuous = held is None
+        if continuous:
+            out = first if first is not None else self._control(t, q, v, xc)[0]
+            z0 = np.concatenate((np.zeros(nv), v, xc))
+        else:  # the same torque at every stage, x_c held
+            out = held
+            z0 = np.concatenate((np.zeros(nv), v))
+        tau[6:] = self.robot.phi_to_inverted(out.tau)
+        a = pin.aba(m, pd, q, v, tau)
+        k = [np.concatenate((v, a, out.state_derivative) if continuous else (v, a))]
+        for ti, c in ((t + h2, h2), (t + h2, h2), (t_end, h)):
+            z = z0 + c * k[-1]
+            th, vi = z[:nv], z[nv : 2 * nv]
+            qi = pin.integrate(m, q, th)
+            if continuous:
+                out = self._control(ti, qi, vi, z[2 * nv :])[0]
+                tau[6:] = self.robot.phi_to_inverted(out.tau)
+            a = pin.aba(m, pd, qi, vi, tau)
+            # the pullback of the velocity to the tangent space at q (:meth:`_pullback`)
+            d_root = pin.Jlog6(pin.exp6(th[:6])).dot(vi[:6])
+            parts = (d_root, vi[6:], a, out.state_derivative) if continuous else (d_root, vi[6:], a)
+            k.append(np.concatenate(parts))
+        z = z0 + self._rk4_weights.dot(np.array(k))
+        q_new = pin.integrate(m, q, z[:nv])
+        return q_new, z[nv : 2 * nv], z[2 * nv :] if continuous else xc
 
-        k1 = f(t, None, v, xc, first)
-        th2 = 0.5 * h * k1[0]
-        k2 = f(t + 0.5 * h, th2, v + 0.5 * h * k1[1], None if held is not None else xc + 0.5 * h * k1[2], None)
-        th3 = 0.5 * h * k2[0]
-        k3 = f(t + 0.5 * h, th3, v + 0.5 * h * k2[1], None if held is not None else xc + 0.5 * h * k2[2], None)
-        th4 = h * k3[0]
-        k4 = f(t + h, th4, v + h * k3[1], None if held is not None else xc + h * k3[2], None)
-        theta = (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        q_new = pin.integrate(m, q, theta)
-        v_new = v + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        if held is None:
-            xc_new = xc + (h / 6.0) * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        else:
-            xc_new = xc
-        return q_new, v_new, xc_new
-
-    def _record(self, rec: _Recorder, t: float, q: np.ndarray, v: np.ndarray, out: ControlOutput, ref: Reference, xc: np.ndarray) -> None:
+    def _record(
+        self,
+        rec: _Recorder,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        out: ControlOutput,
+        ref: Reference,
+        xc: np.ndarray,
+    ) -> None:
         k = rec.k
         d = rec.data
         robot = self.robot
         q_b, v_b = robot.to_base(q, v)
-        Rb = pin.Quaternion(q_b[6], q_b[3], q_b[4], q_b[5]).toRotationMatrix()
-        Re = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         d["t"][k] = t
         d["base_pose"][k] = q_b[:7]
-        d["base_twist"][k, :3] = Rb @ v_b[:3]
-        d["base_twist"][k, 3:] = Rb @ v_b[3:6]
+        d["base_twist"][k] = _world_aligned(q_b[:7], v_b[:6])
         d["phi"][k] = q_b[7:]
         d["dphi"][k] = v_b[6:]
         d["tau"][k] = out.tau
         d["ee_pose"][k] = q[:7]
-        d["ee_twist"][k, :3] = Re @ v[:3]
-        d["ee_twist"][k, 3:] = Re @ v[3:6]
+        d["ee_twist"][k] = _world_aligned(q[:7], v[:6])
         d["ee_pose_des"][k] = ref.pose
         d["ee_twist_des"][k] = ref.twist
         a_hat = self.controller.parameter_estimate(xc)
@@ -255,20 +300,48 @@ class Simulator:
         rec.k += 1
 
     def _check(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> str:
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.all(np.isfinite(xc))):
+        if not (_finite(q) and _finite(v) and _finite(xc)):
             return f"non-finite state at t = {t:.6g} s"
         if self.check_limits:
-            phi = q[7:]
-            bad = np.nonzero((phi < self._lo_inv) | (phi > self._hi_inv))[0]
-            if bad.size:
-                name = self.robot.inverted_joint_names[bad[0]]
-                return f"joint {name} left its position limits at t = {t:.6g} s"
+            for i, (p, (lo, hi)) in enumerate(zip(q[7:].tolist(), self._limits)):
+                if p < lo or p > hi:
+                    name = self.robot.inverted_joint_names[i]
+                    return f"joint {name} left its position limits at t = {t:.6g} s"
         return ""
 
     # ------------------------------------------------------------------ run
     def run(
-        self, q0: np.ndarray, v0: np.ndarray, duration: float, *,
-        progress: bool = False, raise_on_divergence: bool = False,
+        self,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        duration: float,
+        *,
+        progress: bool = False,
+        raise_on_divergence: bool = False,
+    ) -> SimulationResult:
+        """Simulate from the inverted-chain state ``(q0, v0)`` for ``duration`` seconds.
+
+        A run that diverges (non-finite state, a joint beyond its limits, an error in the
+        controller) stops there; the result keeps the samples until then with
+        ``complete=False`` (or :class:`SimulationDiverged` carrying it, if asked).
+
+        BLAS runs single-threaded meanwhile: on a busy machine OpenBLAS's threads made one
+        6x13 least-squares solve with two right-hand sides take 16 ms instead of 7 us, and
+        every array on this path is tiny.
+        """
+        with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
+            return self._run(
+                q0, v0, duration, progress=progress, raise_on_divergence=raise_on_divergence
+            )
+
+    def _run(
+        self,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        duration: float,
+        *,
+        progress: bool = False,
+        raise_on_divergence: bool = False,
     ) -> SimulationResult:
         """Simulate from the inverted-chain state ``(q0, v0)`` for ``duration`` seconds.
 
@@ -277,7 +350,7 @@ class Simulator:
         ``complete=False`` (or :class:`SimulationDiverged` carrying it, if asked).
         """
         check_settings(self.dt, self.mode, self.control_rate, duration)
-        steps = int(round(duration / self.dt))
+        steps = round(duration / self.dt)
         ctrl_steps = steps // self.substeps
         rows = ctrl_steps // self.record_every + 1
         p = 0
@@ -286,13 +359,21 @@ class Simulator:
             p = len(probe)
         rec = _Recorder(rows, self.n, p)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
-        ref0 = self.trajectory(0.0)
+        self._refs = []
+        ref0 = self._reference(0.0)
         xc = np.asarray(self.controller.initial_state(Measurement(0.0, q, v), ref0), dtype=float)
         bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=ctrl_steps, unit="step", desc=self.mode, leave=False, mininterval=0.5, delay=1.0)
+            bar = tqdm(
+                total=ctrl_steps,
+                unit="step",
+                desc=self.mode,
+                leave=False,
+                mininterval=0.5,
+                delay=1.0,
+            )
         t0 = time.perf_counter()
         message = ""
         step = 0
@@ -300,7 +381,7 @@ class Simulator:
             for c in range(ctrl_steps + 1):
                 t = c * self.substeps * self.dt
                 out, ref = self._control(t, q, v, xc)
-                if not np.all(np.isfinite(out.tau)):
+                if not _finite(out.tau):
                     message = f"controller returned a non-finite torque at t = {t:.6g} s"
                     break
                 if c % self.record_every == 0:
@@ -312,7 +393,8 @@ class Simulator:
                         q, v, _ = self._rk4_step(t + sub * self.dt, q, v, xc, out, None)
                     xc = xc + (self.substeps * self.dt) * out.state_derivative
                 else:
-                    q, v, xc = self._rk4_step(t, q, v, xc, None, out)
+                    t_next = (c + 1) * self.substeps * self.dt  # the next iteration's t
+                    q, v, xc = self._rk4_step(t, q, v, xc, None, out, t_next)
                 step += self.substeps
                 message = self._check(t + self.substeps * self.dt, q, v, xc)
                 if message:
@@ -321,6 +403,8 @@ class Simulator:
                     bar.update(1)
         except (FloatingPointError, np.linalg.LinAlgError, ArithmeticError) as e:
             message = f"numerical failure at t = {step * self.dt:.6g} s: {e}"
+        except FFAdaptError as e:  # e.g. a non-finite state reaching the controller
+            message = f"stopped at t = {step * self.dt:.6g} s: {e}"
         finally:
             if bar is not None:
                 bar.close()
@@ -336,13 +420,30 @@ class Simulator:
         return result
 
 
+def _finite(x: np.ndarray) -> bool:
+    """All entries finite. The dot product is the fast test (NaN and inf propagate); it
+    overflows only for entries beyond ~1e154, which the exact test then clears."""
+    return math.isfinite(x.dot(x)) or bool(np.isfinite(x).all())
+
+
+def _world_aligned(pose: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    """A LOCAL twist (6,) of a frame at ``pose`` (x y z qx qy qz qw), world-aligned: both
+    3-vectors rotated by the frame's orientation."""
+    R = pin.XYZQUATToSE3(pose).rotation
+    return twist.reshape(2, 3).dot(R.T).ravel()
+
+
 def _world_momentum(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """World linear momentum and angular momentum about the world origin."""
     pin.computeCentroidalMomentum(model, data, q, v)  # also computes the centre of mass
     h = data.hg  # about the centre of mass, world-aligned
-    lin, ang = h.linear, h.angular
-    c = data.com[0]
-    return np.concatenate([lin, ang + np.cross(c, lin)])
+    lx, ly, lz = h.linear.tolist()
+    ax, ay, az = h.angular.tolist()
+    cx, cy, cz = data.com[0].tolist()
+    # angular momentum about the origin: h_ang + c x h_lin (np.cross costs tens of us)
+    return np.array(
+        [lx, ly, lz, ax + (cy * lz - cz * ly), ay + (cz * lx - cx * lz), az + (cx * ly - cy * lx)]
+    )
 
 
 def resolve_settings(
@@ -397,8 +498,15 @@ def simulate(
         record_dt = scenario.record_dt if mode == "continuous" else None
     trajectory = scenario.trajectory()
     sim = Simulator(
-        scenario.robot, scenario.plant_model(), ctrl, trajectory, dt=dt, mode=mode,
-        control_rate=control_rate, record_dt=record_dt, a_true=scenario.a_true,
+        scenario.robot,
+        scenario.plant_model(),
+        ctrl,
+        trajectory,
+        dt=dt,
+        mode=mode,
+        control_rate=control_rate,
+        record_dt=record_dt,
+        a_true=scenario.a_true,
         check_limits=check_limits,
     )
     q0, v0 = scenario.initial_state()
@@ -424,6 +532,8 @@ def simulate(
         "controller": type(ctrl).__name__,
         "reading": getattr(ctrl, "reading", None),
         "dls_damping": getattr(ctrl, "dls_damping", None),
+        "nullspace_gain": getattr(ctrl, "nullspace_gain", None),
+        "centering_gain": getattr(ctrl, "centering_gain", None),
         "gains": gains.to_dict() if gains is not None else {},
         "circle": {**scenario.circle, "center": trajectory.center.tolist()},
         "versions": {

@@ -29,32 +29,51 @@ for λ = 0 and perturbed by O(λ² / σ_min(H_em)²) otherwise.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-import pinocchio as pin
+from scipy.linalg import lapack
 
 from ..exceptions import SingularityError, StateError
 from ..gains import Gains
 from ..model import FreeFloatingRobot
-from ..orientation import orientation_error, orientation_error_rate
+from ..orientation import error_and_rate
 from ..regressor import Regressor
-from .base import ControlOutput, Controller, Measurement, Reference
+from .base import Controller, ControlOutput, Measurement, Reference
 
 READINGS = ("exact", "printed")
 
 
-def _check(x: np.ndarray, size: int, name: str) -> np.ndarray:
+def _check(x: np.ndarray, size: int, name: str) -> tuple[np.ndarray, list[float]]:
+    """``x`` as a float array of shape ``(size,)`` with finite entries, and as a list."""
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):
         raise StateError(name, f"shape {a.shape} but expected ({size},)")
-    if not np.all(np.isfinite(a)):
+    values = a.tolist()
+    # the sum is the fast test (NaN and inf propagate); it can overflow only for entries
+    # near 1e308, which the exact test then clears
+    if not math.isfinite(sum(values)) and not np.isfinite(a).all():
         raise StateError(name, "non-finite entry")
-    return a
+    return a, values
 
 
-def _check_quat(x: np.ndarray, name: str, tol: float = 1e-6) -> None:
-    nq = float(np.linalg.norm(x))
+def _check_quat(x: list[float], name: str, tol: float = 1e-6) -> None:
+    nq = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
     if abs(nq - 1.0) > tol:
         raise StateError(name, f"quaternion has norm {nq:.8g}, expected 1 (tolerance {tol})")
+
+
+def _rotation(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """Rotation matrix of a unit quaternion, row-major (Eigen's formula, as ``pin.Quaternion``)."""
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    return (
+        1.0 - (tyy + tzz), txy - twz, txz + twy,
+        txy + twz, 1.0 - (txx + tzz), tyz - twx,
+        txz - twy, tyz + twx, 1.0 - (txx + tyy),
+    )  # fmt: skip
 
 
 class AdaptiveController(Controller):
@@ -70,9 +89,14 @@ class AdaptiveController(Controller):
         dls_damping: λ of the damped least-squares inverse of ``H_em_hat`` [kg m]; 0 gives
             the exact pseudo-inverse and raises :class:`SingularityError` when
             ``H_em_hat`` is rank deficient.
-        nullspace_gain: K_n >= 0 of an optional null-space term ``N (-K_n phidot_r)`` added to
-            ``phiddot_r`` (``N = I - H_em^+ H_em``); it leaves ``H_em phiddot_r`` and so ``Vdot``
-            unchanged. Default 0 (the paper's controller).
+        nullspace_gain: K_n >= 0 [1/s] of an optional null-space term
+            ``N K_n (phidot_c - phidot_r)`` added to ``phiddot_r`` (``N = I - H_em^+ H_em``);
+            it leaves ``H_em phiddot_r`` and so ``Vdot`` unchanged. In the exact reading it
+            regulates the null-space part of the integrated ``phidot_r``, which eqs. (9)-(14)
+            leave free to drift. Default 0 (the paper's controller).
+        centering_gain: K_c >= 0 [rad^2/s] of the joint-centring rate
+            ``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²) (unlimited joints:
+            weight 0), used by the null-space term. Default 0 (pure damping ``-K_n phidot_r``).
         regressor: a :class:`~ffadapt.regressor.Regressor` to reuse (built if None).
 
     State: ``[a_hat (p), phidot_r (n)]`` in the exact reading, ``[a_hat]`` in the printed one.
@@ -88,6 +112,7 @@ class AdaptiveController(Controller):
         reading: str = "exact",
         dls_damping: float = 1e-6,
         nullspace_gain: float = 0.0,
+        centering_gain: float = 0.0,
         regressor: Regressor | None = None,
     ) -> None:
         if reading not in READINGS:
@@ -102,14 +127,31 @@ class AdaptiveController(Controller):
         self.p = self.regressor.n_params
         if gains.Lambda_q.shape != (self.n, self.n) or gains.Gamma_inv.shape != (self.p, self.p):
             raise StateError(
-                "gains", f"gains are for n={gains.n}, p={gains.n_params}; robot has n={self.n}, p={self.p}"
+                "gains",
+                f"gains are for n={gains.n}, p={gains.n_params}; robot has n={self.n}, p={self.p}",
             )
         self.gains = gains
-        self.a_hat0 = _check(a_hat0, self.p, "a_hat0").copy()
+        self.a_hat0 = _check(a_hat0, self.p, "a_hat0")[0].copy()
         self.adapt = bool(adapt)
         self.reading = reading
         self.dls_damping = float(dls_damping)
         self.nullspace_gain = float(nullspace_gain)
+        if not (np.isfinite(centering_gain) and centering_gain >= 0.0):
+            raise StateError("centering_gain", f"{centering_gain} must be finite and >= 0")
+        self.centering_gain = float(centering_gain)
+        # joint-range middle and weight 1/half-range² in the inverted chain's coordinates
+        # (φ' = -reversed(φ)); unlimited joints get weight 0
+        lo, hi = -robot.limits.upper[::-1], -robot.limits.lower[::-1]
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        self._mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+        half = np.where(finite, 0.5 * (hi - lo), 1.0)
+        self._centering_weight = np.where(finite, 1.0 / half**2, 0.0)
+        self._gains_used: Gains | None = None  # the gains _reference_gain was built for
+        self._dls_buffer = np.zeros((6, self.n + 6))  # [H_em, λ I] for _dls_solve
+        self._dls_buffer[:, self.n :] = self.dls_damping * np.eye(6)
+        self._dls_rhs = np.zeros(self.n + 6)
+        self._dls_rhs2 = np.zeros((self.n + 6, 2))  # the null-space term's two right-hand sides
+        self._zeros_n = np.zeros(self.n)
 
     # ------------------------------------------------------------------ interface
     def state_size(self) -> int:
@@ -120,63 +162,70 @@ class AdaptiveController(Controller):
 
     def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
         """``[a_hat0, phidot_r(0)]`` with ``phidot_r(0) = -H_em^+ H_e eta(0)`` (11b)."""
+        q, v, qv, vv = self._measured(measurement)
+        eta_L, _, _, _ = self._output_reference(qv, vv, v, reference)
         if self.reading == "printed":
             return self.a_hat0.copy()
-        q, v = self._measured(measurement)
-        eta_L, _, _, _ = self._output_reference(q, v, reference)
         self.regressor.update(q, v)
         H_hat = self.regressor.inertia(self.a_hat0)
-        H_em_pinv = self._pinv(H_hat[:6, 6:])
-        phidot_r0 = -H_em_pinv @ (H_hat[:6, :6] @ eta_L)
+        phidot_r0 = -self._dls_solve(H_hat[:6, 6:], H_hat[:6, :6].dot(eta_L))
         return np.concatenate([self.a_hat0, phidot_r0])
 
     def compute(
         self, measurement: Measurement, reference: Reference, state: np.ndarray
     ) -> ControlOutput:
-        n, p = self.n, self.p
-        q, v = self._measured(measurement)
-        state = _check(state, self.state_size(), "state")
+        p = self.p
+        q, v, qv, vv = self._measured(measurement)
+        state = _check(state, self.state_size(), "state")[0]
         a_hat = state[:p]
-        xdot_e, phidot = v[:6], v[6:]
+        phidot = v[6:]
 
         # (9), (10): reference output velocity/acceleration and reference error, LOCAL frame
-        eta, etadot, s, Lambda_s = self._output_reference(q, v, reference)
+        # (s itself enters only through [s; s_q] = v_r - v below)
+        eta, etadot, _, Lambda_s = self._output_reference(qv, vv, v, reference)
 
         R = self.regressor
         R.update(q, v)
         H_hat = R.inertia(a_hat)
-        H_e, H_em, H_m = H_hat[:6, :6], H_hat[:6, 6:], H_hat[6:, 6:]
-        H_em_pinv = self._pinv(H_em)
+        H_em = H_hat[:6, 6:]
 
         # (11): joint reference velocity and acceleration
         if self.reading == "exact":
             phidot_r = state[p:]
         else:
-            phidot_r = -H_em_pinv @ (H_e @ eta)  # (11b)
+            phidot_r = -self._dls_solve(H_em, H_hat[:6, :6].dot(eta))  # (11b)
         v_r = np.concatenate([eta, phidot_r])
-        a_r0 = np.concatenate([etadot, np.zeros(n)])
-        # H_hat [etadot; 0] + C_hat v_r, whose top rows are H_e etadot + c_e eta + c_em phidot_r
-        W0, Y0 = R.regressor(v_r, a_r0)
-        b = W0 + Y0 @ a_hat
+        a_r = np.concatenate([etadot, self._zeros_n])  # [etadot; 0] until phiddot_r is known
+        # b = H_hat [etadot; 0] + C_hat v_r; its top rows are H_e etadot + c_e eta + c_em phidot_r
+        R.set_reference_velocity(v_r)
+        R.set_reference_acceleration(a_r)
+        b = R.effort(a_hat)
         if self.reading == "exact":
             rhs = b[:6]
         else:  # (11a) as printed: c_em with the measured phidot
-            W1, Y1 = R.regressor(np.concatenate([eta, phidot]), a_r0)
-            rhs = (W1 + Y1 @ a_hat)[:6]
-        phiddot_r = -H_em_pinv @ (rhs + Lambda_s)  # (11a)
+            R.set_reference_velocity(np.concatenate([eta, phidot]))
+            R.set_reference_acceleration(a_r)
+            rhs = R.effort(a_hat)[:6]
+            R.set_reference_velocity(v_r)
         if self.nullspace_gain > 0.0:
-            N = np.eye(n) - H_em_pinv @ H_em
-            phiddot_r = phiddot_r - self.nullspace_gain * (N @ phidot_r)
-        a_r = np.concatenate([etadot, phiddot_r])
+            # null-space term N K_n (phidot_c - phidot_r), N = I - H_em^+ H_em, phidot_c the
+            # joint-centring rate; both right-hand sides in one solve (N y = y - H_em^+ H_em y)
+            y = self._centering_rate(q) - phidot_r
+            X = self._dls_solve(H_em, np.column_stack([rhs + Lambda_s, H_em.dot(y)]))
+            phiddot_r = -X[:, 0] + self.nullspace_gain * (y - X[:, 1])
+        else:
+            phiddot_r = -self._dls_solve(H_em, rhs + Lambda_s)  # (11a)
+        a_r[6:] = phiddot_r
 
         # (14) and (12): tau = H_em^T etadot + H_m phiddot_r + c_me eta + c_m phidot_r + Λ_q s_q
         s_q = phidot_r - phidot
-        tau_inv = b[6:] + H_m @ phiddot_r + self.gains.Lambda_q @ s_q
+        tau_inv = b[6:] + H_hat[6:, 6:].dot(phiddot_r) + self.gains.Lambda_q.dot(s_q)
 
-        # (13): adaptation law, a_hat_dot = Γ⁻¹ (Y^T s + Z^T s_q)  (= -d/dt ã)
+        # (13): adaptation law, a_hat_dot = Γ⁻¹ (Y^T s + Z^T s_q)  (= -d/dt ã), [Y; Z] at a_r;
+        # [s; s_q] = v_r - v
         if self.adapt:
-            _, Yfull = R.regressor(v_r, a_r)
-            a_hat_dot = self.gains.Gamma_inv @ (Yfull[:6].T @ s + Yfull[6:].T @ s_q)
+            R.set_reference_acceleration(a_r)
+            a_hat_dot = self.gains.Gamma_inv.dot(R.regressor_transpose(v_r - v))
         else:
             a_hat_dot = np.zeros(p)
         dstate = a_hat_dot if self.reading == "printed" else np.concatenate([a_hat_dot, phiddot_r])
@@ -188,55 +237,109 @@ class AdaptiveController(Controller):
         )
 
     # ------------------------------------------------------------------ pieces
-    def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
-        q = _check(m.q, 7 + self.n, "measurement.q")
-        v = _check(m.v, 6 + self.n, "measurement.v")
-        _check_quat(q[3:7], "measurement.q[3:7]")
-        return q, v
+    def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray, list[float], list[float]]:
+        q, qv = _check(m.q, 7 + self.n, "measurement.q")
+        v, vv = _check(m.v, 6 + self.n, "measurement.v")
+        _check_quat(qv[3:7], "measurement.q[3:7]")
+        return q, v, qv, vv
+
+    def _reference_gain(self) -> np.ndarray:
+        """The (18, 30) matrix of :meth:`_output_reference` for the current gains."""
+        g = self.gains
+        if g is not self._gains_used:
+            K, L, I6, Z = g.K_v, g.Lambda, np.eye(6), np.zeros((6, 6))
+            self._big = np.block([[K, Z, Z, I6, Z], [Z, K, Z, Z, I6], [L @ K, Z, L, Z, Z]])
+            self._gains_used = g
+        return self._big
 
     def _output_reference(
-        self, q: np.ndarray, v: np.ndarray, ref: Reference
+        self, qv: list[float], vv: list[float], v: np.ndarray, ref: Reference
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(9)-(10) in the world frame, returned in the LOCAL frame with exact derivative.
 
         Returns ``eta_L``, ``etadot_L``, ``s_L`` and the Cartesian term ``R^T Λ s_w``.
-        """
-        pose_d = _check(ref.pose, 7, "reference.pose")
-        _check_quat(pose_d[3:], "reference.pose[3:7]")
-        twist_d = _check(ref.twist, 6, "reference.twist")
-        accel_d = _check(ref.accel, 6, "reference.accel")
-        quat = q[3:7]
-        Rot = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
-        v_w, w_w = Rot @ v[:3], Rot @ v[3:6]
-        e_p = pose_d[:3] - q[:3]
-        de_p = twist_d[:3] - v_w
-        e_o = orientation_error(quat, pose_d[3:])
-        de_o = orientation_error_rate(quat, pose_d[3:], w_w, twist_d[3:])
-        K_v = self.gains.K_v
-        x_tilde = np.concatenate([e_p, e_o])
-        xdot_tilde = np.concatenate([de_p, de_o])
-        eta_w = twist_d + K_v @ x_tilde  # (9)
-        etadot_w = accel_d + K_v @ xdot_tilde  # (9)
-        s_w = eta_w - np.concatenate([v_w, w_w])  # (10)
-        RT = Rot.T
-        eta_L = np.concatenate([RT @ eta_w[:3], RT @ eta_w[3:]])
-        w_L = v[3:6]
-        etadot_L = np.concatenate(
-            [RT @ etadot_w[:3] - pin.skew(w_L) @ eta_L[:3], RT @ etadot_w[3:] - pin.skew(w_L) @ eta_L[3:]]
-        )
-        s_L = eta_L - v[:6]
-        Ls_w = self.gains.Lambda @ s_w
-        return eta_L, etadot_L, s_L, np.concatenate([RT @ Ls_w[:3], RT @ Ls_w[3:]])
 
-    def _pinv(self, H_em: np.ndarray) -> np.ndarray:
-        """Damped least-squares inverse ``H_em^T (H_em H_em^T + λ² I)^-1``, computed from the
-        SVD as ``V diag(σ / (σ² + λ²)) U^T`` (the normal equations would square the condition
-        number); for λ = 0 the exact pseudo-inverse, refused when H_em is rank deficient."""
+        The 3-vector algebra is done on floats (each numpy call costs more than it), the
+        gains in one product::
+
+            [eta_w; etadot_w; Λ s_w] = [[K_v, 0, 0, I, 0], [0, K_v, 0, 0, I], [Λ K_v, 0, Λ, 0, 0]]
+                                       @ [x_tilde; xdot_tilde; twist_d - xdot_w; twist_d; accel_d]
+
+        (``Λ s_w = Λ (twist_d + K_v x_tilde - xdot_w)``), then each 3-block is rotated by
+        ``R^T`` and ``etadot_L`` gets ``- omega_L x eta_L``.
+        """
+        pv = _check(ref.pose, 7, "reference.pose")[1]
+        _check_quat(pv[3:], "reference.pose[3:7]")
+        td = _check(ref.twist, 6, "reference.twist")[1]
+        ad = _check(ref.accel, 6, "reference.accel")[1]
+        rot = _rotation(*qv[3:7])
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+        # xdot_w: world-frame linear and angular velocity of the end-effector, R v_L, R omega_L
+        v0, v1, v2, w0, w1, w2 = vv[:6]
+        vw0 = r00 * v0 + r01 * v1 + r02 * v2
+        vw1 = r10 * v0 + r11 * v1 + r12 * v2
+        vw2 = r20 * v0 + r21 * v1 + r22 * v2
+        ww = (
+            r00 * w0 + r01 * w1 + r02 * w2,
+            r10 * w0 + r11 * w1 + r12 * w2,
+            r20 * w0 + r21 * w1 + r22 * w2,
+        )
+        e_o, de_o = error_and_rate(qv[3:7], pv[3:], ww, td[3:])
+        de_p = [td[0] - vw0, td[1] - vw1, td[2] - vw2]
+        x = [
+            pv[0] - qv[0], pv[1] - qv[1], pv[2] - qv[2], *e_o,  # x_tilde = [e_p; e_o]
+            *de_p, *de_o,  # xdot_tilde
+            *de_p, td[3] - ww[0], td[4] - ww[1], td[5] - ww[2],  # twist_d - xdot_w
+            *td, *ad,
+        ]  # fmt: skip
+        Y = self._reference_gain().dot(np.array(x))  # [eta_w; etadot_w] (9), Λ s_w (10)
+        # R^T y for each 3-block y (as rows: y^T R): eta_L, etadot_L (before the omega
+        # term), R^T Λ s_w
+        out = Y.reshape(6, 3).dot(np.array(rot).reshape(3, 3)).ravel().tolist()
+        for i in (0, 3):  # etadot_L -= omega_L x eta_L, on the linear and the angular block
+            ex, ey, ez = out[i : i + 3]
+            out[6 + i] -= w1 * ez - w2 * ey
+            out[7 + i] -= w2 * ex - w0 * ez
+            out[8 + i] -= w0 * ey - w1 * ex
+        # s_L = eta_L - v_L
+        out += (out[0] - v0, out[1] - v1, out[2] - v2, out[3] - w0, out[4] - w1, out[5] - w2)
+        arr = np.array(out)
+        return arr[0:6], arr[6:12], arr[18:24], arr[12:18]
+
+    def _centering_rate(self, q: np.ndarray) -> np.ndarray:
+        """``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²): the null-space
+        velocity that steers the joints towards the middle of their ranges [rad/s]."""
+        if self.centering_gain == 0.0:
+            return self._zeros_n
+        return -self.centering_gain * self._centering_weight * (q[7:] - self._mid)
+
+    def _dls_solve(self, H_em: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """``H_em^+ r`` for ``r`` (6,) or (6, k), with the damped least-squares inverse
+        ``H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1``.
+
+        For λ > 0 that is the first n entries of the minimum-norm solution of
+        ``[H_em, λ I] y = r`` (one LAPACK ``gels``, orthogonal factorisation: no squared
+        condition number); for λ = 0 the exact pseudo-inverse from the SVD.
+        """
+        n = self.n
+        if self.dls_damping > 0.0:
+            aug = self._dls_buffer
+            aug[:, :n] = H_em
+            if r.ndim == 1:
+                rhs = self._dls_rhs  # entries 6.. stay zero (gels works on a copy)
+            elif r.shape[1] == 2:
+                rhs = self._dls_rhs2
+            else:
+                rhs = np.zeros((n + 6, r.shape[1]))
+            rhs[:6] = r
+            _, y, info = lapack.dgels(aug, rhs)
+            if info == 0:
+                return y[:n]
+            raise SingularityError(f"LAPACK gels failed (info {info}) on [H_em_hat, λ I]")
         U, sv, Vt = np.linalg.svd(H_em, full_matrices=False)
-        lam2 = self.dls_damping**2
-        if lam2 == 0.0 and sv[-1] <= 1e-10 * sv[0]:
+        if sv[-1] <= 1e-10 * sv[0]:
             raise SingularityError(
                 f"H_em_hat is rank deficient (singular values {sv[-1]:.3g} .. {sv[0]:.3g}); "
                 "set dls_damping > 0"
             )
-        return Vt.T @ ((sv / (sv * sv + lam2))[:, None] * U.T)
+        return Vt.T.dot(U.T.dot(r) / (sv[:, None] if r.ndim == 2 else sv))

@@ -1,0 +1,75 @@
+"""``ffadapt bench [--quick] [--json FILE] [--repeat N]``: the closed loop against the
+Pinocchio floor (:mod:`ffadapt.bench`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from ..exceptions import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="time the controller and the closed loop against the bare Pinocchio calls",
+        description=(
+            "Time, in one process with warm-up and medians over repetitions: the Pinocchio "
+            "floor of one controller evaluation (crba, computeCoriolisMatrix, the uncertain "
+            "bodies' Jacobians) and of one plant evaluation (aba); one controller evaluation; "
+            "one closed-loop RK4 step in continuous and in sampled (1 kHz) mode; the paper "
+            "scenario's real-time factor in both modes; the same for synthetic arms of 7, 14 "
+            "and 28 joints with the fitted exponent of cost against n. Prints a table."
+        ),
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a short run (seconds) for smoke tests; figures only indicative",
+    )
+    p.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=None,
+        metavar="N",
+        help="samples per timed item (default 30, --quick 3)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..bench import Settings, format_table, run_benchmark
+
+    if args.repeat is not None and args.repeat < 1:
+        raise ConfigError(f"--repeat must be a positive number of samples, got {args.repeat}")
+    if args.json is not None and not Path(args.json).resolve().parent.is_dir():
+        raise ConfigError(f"cannot write {args.json}: no such directory")
+    if args.quick:
+        settings = Settings.quick(args.repeat)
+    else:
+        settings = Settings() if args.repeat is None else Settings(repeat=args.repeat)
+    results = run_benchmark(settings, log=lambda msg: print(msg, file=sys.stderr))
+    print(format_table(results))
+    if args.json is not None:
+        path = Path(args.json)
+        try:
+            path.write_text(json.dumps(_finite_or_null(results), indent=2, allow_nan=False) + "\n")
+        except OSError as e:
+            raise ConfigError(f"cannot write {path}: {e}") from e
+        print(f"wrote {path}")
+    return 0
+
+
+def _finite_or_null(x: object) -> object:
+    """NaN and infinities (e.g. an exponent fitted to fewer than two arms) as JSON null."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_null(v) for v in x]
+    return x
