@@ -69,8 +69,9 @@ def fig5_error(runs: Mapping[str, Any]) -> plt.Figure:
     ax_p.set_ylabel("position error [mm]")
     ax_o.set_ylabel("orientation error [deg]")
     ax_o.set_xlabel("t [s]")
-    for ax in (ax_p, ax_o):
+    for ax, floor in ((ax_p, 1e-3), (ax_o, 1e-4)):  # [mm], [deg]: below is round-off
         ax.set_yscale("log")
+        ax.set_ylim(bottom=floor)
         ax.grid(True, which="both", alpha=0.3)
     ax_p.legend()
     ax_p.set_title("Tracking error")

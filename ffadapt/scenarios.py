@@ -55,6 +55,8 @@ class Scenario:
         duration: [s]. dt: integration step [s]. mode: "continuous" or "sampled".
         control_rate: [Hz] (sampled mode). record_dt: spacing of recorded rows [s].
         reading: controller reading ("exact" or "printed"). dls_damping: [kg m].
+        nullspace_gain, centering_gain: the controller's null-space term (K_n [1/s], K_c
+            [rad^2/s]; README "The controller").
     """
 
     name: str
@@ -72,6 +74,8 @@ class Scenario:
     record_dt: float | None = 0.01
     reading: str = "exact"
     dls_damping: float = 1e-6
+    nullspace_gain: float = 2.0
+    centering_gain: float = 0.5
     regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
@@ -109,7 +113,13 @@ class Scenario:
 
     def controller(self, adapt: bool = True, **kwargs: object) -> AdaptiveController:
         """The paper's controller for this scenario, starting from the planned parameters."""
-        options = {"reading": self.reading, "dls_damping": self.dls_damping, **kwargs}
+        options = {
+            "reading": self.reading,
+            "dls_damping": self.dls_damping,
+            "nullspace_gain": self.nullspace_gain,
+            "centering_gain": self.centering_gain,
+            **kwargs,
+        }
         return AdaptiveController(
             self.robot,
             self.gains,

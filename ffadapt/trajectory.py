@@ -92,4 +92,6 @@ class InclinedCircle:
     def points(self, num: int = 200) -> np.ndarray:
         """(num, 3) points of the full circle, for plots and the replay."""
         th = np.linspace(0.0, 2 * np.pi, num)
-        return self._center + self.radius * (np.outer(np.cos(th), self._u) + np.outer(np.sin(th), self._w))
+        return self._center + self.radius * (
+            np.outer(np.cos(th), self._u) + np.outer(np.sin(th), self._w)
+        )
