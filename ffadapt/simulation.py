@@ -494,8 +494,9 @@ def simulate(
 
     ctrl = scenario.controller(adapt=adapt) if controller is None else controller
     duration, dt, mode, control_rate = resolve_settings(scenario, duration, dt, mode, control_rate)
-    if record_dt is None:
-        record_dt = scenario.record_dt if mode == "continuous" else None
+    if record_dt is None and mode == "continuous" and scenario.record_dt is not None:
+        # the scenario's row spacing, as a whole number of steps (at least one)
+        record_dt = dt * max(1, round(scenario.record_dt / dt))
     trajectory = scenario.trajectory()
     sim = Simulator(
         scenario.robot,

@@ -113,7 +113,10 @@ def test_adaptation_beats_no_adaptation(scenario, non_adaptive_run) -> None:
     b = non_adaptive_run.metrics["final_second_rms_position_error"]
     assert b >= 3 * a, (a, b)
     # the estimates moved towards the truth: the parameter error shrank
-    assert adaptive.metrics["final_parameter_error"] < non_adaptive_run.metrics["final_parameter_error"]
+    assert (
+        adaptive.metrics["final_parameter_error"]
+        < non_adaptive_run.metrics["final_parameter_error"]
+    )
 
 
 @pytest.mark.slow

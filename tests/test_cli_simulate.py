@@ -1,0 +1,121 @@
+"""``ffadapt simulate``: the files it writes, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ffadapt.cli import main
+from ffadapt.runfile import load_run
+
+SHORT = ["--duration", "0.05", "--quiet"]
+
+
+def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err, err
+    assert err.startswith("ffadapt simulate: error:"), err
+    return err
+
+
+def test_writes_run_directory(tmp_path: Path) -> None:
+    out = tmp_path / "paper"
+    assert main(["simulate", "--out", str(out), *SHORT]) == 0
+    for name in (
+        "robot.urdf",
+        "summary.json",
+        "fig4_trajectory.png",
+        "fig5_error.png",
+        "fig6_parameters.png",
+    ):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["runs"]) == {"adaptive", "non_adaptive"}
+    for label, adapt in (("adaptive", True), ("non_adaptive", False)):
+        run = load_run(out / label / "trajectory.npz")
+        assert run.complete and run.metadata["adapt"] is adapt
+        assert run.metadata["mode"] == "continuous" and run.metadata["control_rate"] is None
+        assert run.t[-1] == pytest.approx(0.05)
+        assert summary["runs"][label]["steps"] == 50
+    # the URDF written is the true model: its base mass is the paper's
+    assert '<mass value="168' in (out / "robot.urdf").read_text()
+
+
+def test_sampled_mode_and_format(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    argv = ["simulate", "--out", str(out), "--mode", "sampled", "--control-rate", "500",
+            "--adapt", "on", "--format", "svg", *SHORT]  # fmt: skip
+    assert main(argv) == 0
+    assert (out / "fig5_error.svg").is_file() and not (out / "non_adaptive").exists()
+    run = load_run(out / "adaptive" / "trajectory.npz")
+    assert run.metadata["control_rate"] == 500.0
+    np.testing.assert_allclose(np.diff(run.t), 0.002)  # a row per control sample
+    # zero-order hold: the torque is constant over each 2 ms sample (two 1 ms steps)
+    assert run.num_samples == 26
+
+
+def test_existing_output_needs_force(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "o"
+    out.mkdir()
+    keep = out / "notes.txt"
+    keep.write_text("mine")
+    assert main(["simulate", "--out", str(out), *SHORT]) == 2
+    assert "--force" in _one_line_error(capsys)
+    assert keep.read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert main(["simulate", "--out", str(out), "--force", *SHORT]) == 0
+    assert (out / "summary.json").is_file() and keep.read_text() == "mine"
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--scenario", "nope"], "unknown scenario"),
+        (["--dt", "0"], "dt must be"),
+        (["--dt", "-0.001"], "dt must be"),
+        (["--duration", "0"], "duration must be"),
+        (["--mode", "sampled", "--control-rate", "300"], "not a whole number of steps"),
+        (["--mode", "sampled", "--control-rate", "-5"], "positive control rate"),
+    ],
+)
+def test_bad_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv, words) -> None:
+    out = tmp_path / "bad"
+    assert main(["simulate", "--out", str(out), "--quiet", *argv]) == 2
+    assert words in _one_line_error(capsys)
+    assert not out.exists()  # refused before anything was written
+
+
+def test_unwritable_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["simulate", "--out", str(blocker / "sub"), *SHORT]) == 2
+    assert "cannot be written" in _one_line_error(capsys)
+    assert main(["simulate", "--out", str(blocker), *SHORT]) == 2
+    assert "not a directory" in _one_line_error(capsys)
+
+
+def test_diverged_run_is_kept_and_exit_code_2(tmp_path: Path, capsys) -> None:
+    """A 0.1 s step is far too coarse: the run leaves the joint limits; what was simulated
+    is written, marked incomplete, and the CLI exits with 2."""
+    out = tmp_path / "dv"
+    argv = [
+        "simulate",
+        "--out",
+        str(out),
+        "--dt",
+        "0.1",
+        "--duration",
+        "30",
+        "--adapt",
+        "on",
+        "--quiet",
+    ]
+    assert main(argv) == 2
+    err = _one_line_error(capsys)
+    assert "stopped early" in err and "kept in" in err
+    run = load_run(out / "adaptive" / "trajectory.npz")
+    assert not run.complete and "left its position limits" in run.message
+    assert 0 < run.t[-1] < 30
+    assert (out / "summary.json").is_file() and (out / "fig5_error.png").is_file()

@@ -1,0 +1,26 @@
+"""The README's Python API example runs (docs/example_api.py, with its short duration)."""
+
+from __future__ import annotations
+
+import os
+import runpy
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_readme_python_example_runs(tmp_path: Path, capsys) -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    example = (ROOT / "docs" / "example_api.py").read_text(encoding="utf-8")
+    body = example.split('"""', 2)[2].strip()
+    assert body in readme, "README's Python example differs from docs/example_api.py"
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    try:
+        runpy.run_path(str(ROOT / "docs" / "example_api.py"), run_name="__main__")
+    finally:
+        os.chdir(cwd)
+    out = capsys.readouterr().out
+    assert "adaptive: final position error" in out
+    assert (tmp_path / "pd_trajectory.npz").is_file()
