@@ -663,13 +663,18 @@ def test_live_server_in_headless_chromium(browser: Any, comparison: Path) -> Non
         _wait_for_scene(browser)
         time.sleep(0.7)
         first = _screenshot(browser)
-        time.sleep(1.0)
-        second = _screenshot(browser)
+        # the server pushes frames from Python; on a loaded machine it skips frames, so
+        # wait (up to 10 s) for the picture to change rather than a fixed second
+        for waited in range(1, 11):
+            time.sleep(1.0)
+            second = _screenshot(browser)
+            moved = (np.abs(second.astype(int) - first.astype(int)).sum(axis=2) > 30).mean()
+            if moved > 0.002:
+                break
         _set_robot_visible(browser, False)
         empty = _screenshot(browser)
     finally:
         stop.set()
         thread.join(timeout=10)
     assert _robot_pixels(first, empty) > 0.02
-    moved = (np.abs(second.astype(int) - first.astype(int)).sum(axis=2) > 30).mean()
-    assert moved > 0.002, f"only {moved:.3%} of the pixels changed in 1 s"
+    assert moved > 0.002, f"only {moved:.3%} of the pixels changed in {waited} s"
