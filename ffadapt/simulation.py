@@ -335,20 +335,10 @@ class Simulator:
             )
 
     def _run(
-        self,
-        q0: np.ndarray,
-        v0: np.ndarray,
-        duration: float,
-        *,
-        progress: bool = False,
-        raise_on_divergence: bool = False,
-    ) -> SimulationResult:
-        """Simulate from the inverted-chain state ``(q0, v0)`` for ``duration`` seconds.
-
-        A run that diverges (non-finite state, a joint beyond its limits, an error in the
-        controller) stops there; the result keeps the samples until then with
-        ``complete=False`` (or :class:`SimulationDiverged` carrying it, if asked).
-        """
+        self, q0: np.ndarray, v0: np.ndarray, duration: float, *, progress: bool,
+        raise_on_divergence: bool,
+    ) -> SimulationResult:  # fmt: skip
+        """:meth:`run`'s loop."""
         check_settings(self.dt, self.mode, self.control_rate, duration)
         steps = round(duration / self.dt)
         ctrl_steps = steps // self.substeps
