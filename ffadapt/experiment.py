@@ -125,9 +125,8 @@ def run_comparison(
         a = results["adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         b = results["non_adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         summary["improvement_final_second_rms_position"] = float(b / a) if a > 0 else None
-    (out / "summary.json").write_text(
-        json.dumps(summary, indent=2, default=_json), encoding="utf-8"
-    )
+    text = json.dumps(_finite_or_null(summary), indent=2, default=_json, allow_nan=False)
+    (out / "summary.json").write_text(text, encoding="utf-8")
     write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
     failed = [(k, r) for k, r in results.items() if not r.complete]
     if failed:
@@ -139,6 +138,17 @@ def run_comparison(
             r,
         )
     return results
+
+
+def _finite_or_null(x: Any) -> Any:
+    """NaN and ±inf (undefined figures) as JSON null, so that any JSON reader takes the file."""
+    if isinstance(x, dict):
+        return {k: _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_null(v) for v in x]
+    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
+        return None
+    return x
 
 
 def _json(x: Any) -> Any:

@@ -14,6 +14,10 @@ from ffadapt.runfile import load_run
 SHORT = ["--duration", "0.05", "--quiet"]
 
 
+def _no_constants(name: str) -> None:
+    raise AssertionError(f"summary.json holds {name}, which is not JSON")
+
+
 def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "Traceback" not in err, err
@@ -32,7 +36,8 @@ def test_writes_run_directory(tmp_path: Path) -> None:
         "fig6_parameters.png",
     ):
         assert (out / name).is_file(), name
-    summary = json.loads((out / "summary.json").read_text())
+    # strict JSON: undefined figures (e.g. the CoM of a zero-mass estimate) are null, not NaN
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=_no_constants)
     assert set(summary["runs"]) == {"adaptive", "non_adaptive"}
     for label, adapt in (("adaptive", True), ("non_adaptive", False)):
         run = load_run(out / label / "trajectory.npz")
