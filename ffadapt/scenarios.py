@@ -224,6 +224,14 @@ def paper_fast_adaptation_scenario(**options: Any) -> Scenario:
     return sc.replace(name="paper-fast-adaptation", gains=fast)
 
 
+def paper_sampled_scenario(**options: Any) -> Scenario:
+    """§IV with the controller sampled at 1 kHz and its torque held between samples, as on
+    a robot (and about three times faster to simulate than the continuous default)."""
+    options.setdefault("mode", "sampled")
+    options.setdefault("control_rate", 1000.0)
+    return paper_scenario(**options).replace(name="paper-sampled")
+
+
 def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
     """§IV with a random true target drawn from ``seed``: mass uniform in [70, 210] kg,
     principal inertias the paper's scaled by mass/140 and by a factor uniform in [0.8, 1.2]
@@ -247,6 +255,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "paper": paper_scenario,
     "paper-printed-gains": paper_printed_gains_scenario,
     "paper-fast-adaptation": paper_fast_adaptation_scenario,
+    "paper-sampled": paper_sampled_scenario,
     "random-target": random_target_scenario,
 }
 
