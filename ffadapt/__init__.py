@@ -4,6 +4,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from .controllers import AdaptiveController, Controller, ControlOutput, Measurement, Reference
 from .dynamics import Dynamics, compute_dynamics
 from .exceptions import (
     ConfigError,
@@ -16,23 +17,43 @@ from .exceptions import (
     StateError,
     URDFError,
 )
+from .gains import Gains
 from .model import FreeFloatingRobot, JointLimits
 from .paper import load_paper_chaser
+from .regressor import Regressor
+from .runfile import Run, load_run, save_run
+from .scenarios import Scenario, get_scenario
+from .simulation import SimulationResult, Simulator, simulate
 
 __all__ = [
+    "AdaptiveController",
     "ConfigError",
+    "ControlOutput",
+    "Controller",
     "Dynamics",
     "FFAdaptError",
     "FreeFloatingRobot",
     "GainError",
+    "Gains",
     "JointLimits",
+    "Measurement",
     "ModelError",
+    "Reference",
+    "Regressor",
+    "Run",
     "RunFileError",
+    "Scenario",
     "SimulationDiverged",
+    "SimulationResult",
+    "Simulator",
     "SingularityError",
     "StateError",
     "URDFError",
     "__version__",
     "compute_dynamics",
+    "get_scenario",
     "load_paper_chaser",
+    "load_run",
+    "save_run",
+    "simulate",
 ]
