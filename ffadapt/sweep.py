@@ -57,7 +57,7 @@ from .exceptions import ConfigError, FFAdaptError
 
 if sys.version_info >= (3, 11):
     import tomllib
-else:  # pragma: no cover - Python 3.10 needs the tomli backport (not a declared dependency)
+else:  # pragma: no cover - Python 3.10: the tomli backport (a dependency there)
     import tomli as tomllib
 
 #: the shipped default configuration
