@@ -20,7 +20,7 @@ q, v = scenario.initial_state()  # inverted chain: end-effector pose, reversed j
 dyn = ffadapt.compute_dynamics(scenario.robot, q, v)
 print("sigma_min(J*_e) =", np.linalg.svd(dyn.J_star_e, compute_uv=False)[-1])
 
-# the paper's controller, with and without adaptation
+# the paper's controller (adapt=False gives the non-adaptive baseline)
 adaptive = simulate(scenario, adapt=True, duration=DURATION)
 print("adaptive: final position error", adaptive.metrics["final_position_error"], "m")
 
