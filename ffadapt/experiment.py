@@ -14,7 +14,7 @@ import numpy as np
 
 from .exceptions import ConfigError, SimulationDiverged
 from .plots import write_figures
-from .runfile import RUN_FILE_NAME, save_run
+from .runfile import RUN_FILE_NAME, json_default, save_run
 from .scenarios import Scenario
 from .simulation import SimulationResult, resolve_settings, simulate
 
@@ -125,7 +125,7 @@ def run_comparison(
         a = results["adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         b = results["non_adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         summary["improvement_final_second_rms_position"] = float(b / a) if a > 0 else None
-    text = json.dumps(_finite_or_null(summary), indent=2, default=_json, allow_nan=False)
+    text = json.dumps(_finite_or_null(summary), indent=2, default=json_default, allow_nan=False)
     (out / "summary.json").write_text(text, encoding="utf-8")
     write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
     failed = [(k, r) for k, r in results.items() if not r.complete]
@@ -149,11 +149,3 @@ def _finite_or_null(x: Any) -> Any:
     if isinstance(x, (float, np.floating)) and not np.isfinite(x):
         return None
     return x
-
-
-def _json(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(type(x))

@@ -347,7 +347,8 @@ def _check_metadata(raw: Any, fail: Callable[[str], RunFileError]) -> dict[str, 
     return meta
 
 
-def _json_default(x: Any) -> Any:
+def json_default(x: Any) -> Any:
+    """``json.dumps`` default for numpy arrays and scalars and paths."""
     if isinstance(x, np.ndarray):
         return x.tolist()
     if isinstance(x, np.generic):
@@ -359,6 +360,6 @@ def _json_default(x: Any) -> Any:
 
 def _dump_json(meta: dict[str, Any], fail: Callable[[str], RunFileError]) -> str:
     try:
-        return json.dumps(meta, default=_json_default, allow_nan=False)
+        return json.dumps(meta, default=json_default, allow_nan=False)
     except (TypeError, ValueError) as e:
         raise fail(f"metadata cannot be written as JSON: {e}") from e
