@@ -40,7 +40,9 @@ class Gains:
     Attributes:
         K_v: (6, 6) output error gain of eq. (9) [1/s] (position rows, then orientation).
         Lambda: (6, 6) Cartesian reference-error gain of eq. (11) [kg/s-like].
-        Lambda_q: (n, n) joint reference-error gain of eq. (12) [N m s].
+        Lambda_q: (n, n) joint reference-error gain of eq. (12) [N m s], in URDF joint
+            order (rows and columns as ``phi`` in run files; the controller maps it to the
+            inverted chain's reversed order itself).
         Gamma_inv: (p, p) adaptation gain Γ⁻¹ of eq. (13), in the order of ``a``
             (:data:`ffadapt.parameters.PARAM_NAMES`); must be positive definite so that
             Γ exists for the Lyapunov function.

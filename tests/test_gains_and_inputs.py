@@ -401,11 +401,14 @@ def test_outputs_satisfy_11a_12_13(scenario: Scenario, rng: np.random.Generator)
         assert np.max(np.abs(residual)) < 1e-9 * scale
         worst = max(worst, np.max(np.abs(residual)) / scale)
 
-        # (12), torques back in URDF order and sign
+        # (12), torques back in URDF order and sign; Λ_q (a full random SPD matrix here) is
+        # in URDF joint order, so it acts on s_q in URDF order and sign
         s_q = phidot_r - v[6:]
-        tau_inv = scenario.robot.phi_to_inverted(out.tau)
-        expected_tau = b[6:] + controller.gains.Lambda_q @ s_q
-        np.testing.assert_allclose(tau_inv, expected_tau, rtol=0, atol=1e-12 * scale)
+        robot = scenario.robot
+        expected_tau = robot.phi_from_inverted(b[6:]) + controller.gains.Lambda_q @ (
+            robot.phi_from_inverted(s_q)
+        )
+        np.testing.assert_allclose(out.tau, expected_tau, rtol=0, atol=1e-12 * scale)
 
         # (13)
         a_hat_dot = controller.gains.Gamma_inv @ (Yfull[:6].T @ s + Yfull[6:].T @ s_q)
@@ -452,3 +455,25 @@ def test_scenario_controller_not_adapting(scenario: Scenario, rng: np.random.Gen
     out = controller.compute(meas, ref, state)
     np.testing.assert_array_equal(out.state_derivative[:20], 0.0)
     assert np.any(out.state_derivative[20:] != 0.0)
+
+
+def test_lambda_q_acts_in_urdf_joint_order(scenario: Scenario, rng: np.random.Generator) -> None:
+    """Raising Λ_q's entry of one joint (URDF order) changes that joint's torque, and only
+    that one, by the raise times its reference error s_q (URDF order and sign)."""
+    controller, meas, ref, state = _instant(scenario, rng)
+    robot, g = scenario.robot, controller.gains
+    base = Gains(g.K_v, g.Lambda, np.diag(np.linspace(0.1, 0.7, 7)), g.Gamma_inv)
+    for joint in (0, 2, 6):  # URDF indices: shoulder roll, first roll, last wrist pitch
+        raised = base.Lambda_q.copy()
+        raised[joint, joint] += 5.0
+        taus = []
+        for L in (base.Lambda_q, raised):
+            c = AdaptiveController(
+                robot, Gains(g.K_v, g.Lambda, L, g.Gamma_inv), controller.a_hat0,
+                dls_damping=0.0, regressor=scenario.regressor,
+            )  # fmt: skip
+            taus.append(c.compute(meas, ref, state).tau)
+        s_q = robot.phi_from_inverted(state[20:] - meas.v[6:])  # phidot_r - phidot, URDF
+        expected = np.zeros(7)
+        expected[joint] = 5.0 * s_q[joint]
+        np.testing.assert_allclose(taus[1] - taus[0], expected, rtol=0, atol=1e-12)

@@ -219,7 +219,7 @@ class AdaptiveController(Controller):
 
         # (14) and (12): tau = H_em^T etadot + H_m phiddot_r + c_me eta + c_m phidot_r + Λ_q s_q
         s_q = phidot_r - phidot
-        tau_inv = b[6:] + H_hat[6:, 6:].dot(phiddot_r) + self.gains.Lambda_q.dot(s_q)
+        tau_inv = b[6:] + H_hat[6:, 6:].dot(phiddot_r) + self._Lambda_q_inv.dot(s_q)
 
         # (13): adaptation law, a_hat_dot = Γ⁻¹ (Y^T s + Z^T s_q)  (= -d/dt ã), [Y; Z] at a_r;
         # [s; s_q] = v_r - v
@@ -249,6 +249,10 @@ class AdaptiveController(Controller):
         if g is not self._gains_used:
             K, L, I6, Z = g.K_v, g.Lambda, np.eye(6), np.zeros((6, 6))
             self._big = np.block([[K, Z, Z, I6, Z], [Z, K, Z, Z, I6], [L @ K, Z, L, Z, Z]])
+            # Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose
+            # joints are reversed with opposite sign (τ' = -rev(τ), s_q' = -rev(s_q)), so the
+            # gain there is Λ_q reversed in both indices (the signs cancel)
+            self._Lambda_q_inv = np.ascontiguousarray(g.Lambda_q[::-1, ::-1])
             self._gains_used = g
         return self._big
 
