@@ -15,9 +15,13 @@ EE_LINK = "ee"
 BASE_LINK = "base"
 TARGET_LINK = "target"
 
-#: Table III / IV masses [kg] and principal inertias [kg m^2]
+#: Table III: the base of the planned motion (the controller's model) [kg], [kg m^2]
 BASE_MASS = 168.0
 BASE_INERTIA = (21.6, 24.0, 26.4)
+#: §IV: the real base is "0.8 times smaller" than Table III (mass and inertia): 134.4 kg,
+#: diag(17.28, 19.2, 21.12) kg m^2, as written in ``models/chaser.urdf``
+TRUE_BASE_RATIO = 0.8
+#: Table IV: the real target [kg], [kg m^2] (zero in the planned model)
 TARGET_MASS = 140.0
 TARGET_INERTIA = (18.0, 20.0, 22.0)
 #: Tables V / VI: centre-of-mass deviation from the geometric centre [m]
@@ -38,7 +42,8 @@ INITIAL_BASE_POSE = np.array([0.0, 0.0, 0.0, np.sin(np.pi / 12), 0.0, 0.0, np.co
 
 
 def load_paper_chaser() -> FreeFloatingRobot:
-    """The paper's chaser with its grasped target (true model: Tables V, VI offsets)."""
+    """The paper's chaser with its grasped target, as the real system of §IV: base 0.8 x
+    Table III with Table V's centre-of-mass offset, target Table IV with Table VI's."""
     return FreeFloatingRobot.from_urdf(
         CHASER_URDF, EE_LINK, base_link=BASE_LINK, target_link=TARGET_LINK
     )

@@ -2,9 +2,9 @@
 
 The ``"paper"`` scenario is §IV: the chaser of ``models/chaser.urdf`` holding the target,
 tracking a circle of radius 0.30 m inclined 30 deg about the inertial x axis, from rest with
-zero total momentum; true parameters from the URDF (Tables III-VI), planned ones with the
-target's parameters zero and the base's mass and inertia 0.8 x the true ones, centre of mass
-at the geometric centre. The choices the paper leaves open are documented on
+zero total momentum; true parameters from the URDF (the real system: base 0.8 x Table III,
+target Table IV, centre-of-mass offsets of Tables V and VI), planned ones with the target's
+parameters zero and the base of Table III, centre of mass at the geometric centre. The choices the paper leaves open are documented on
 :func:`paper_scenario`.
 """
 
@@ -29,11 +29,16 @@ from .regressor import Regressor
 from .trajectory import InclinedCircle
 
 
-def planned_parameters(a_true: np.ndarray, base_scale: float = 0.8) -> np.ndarray:
-    """§IV planned model: target parameters zero; base mass and inertia ``base_scale`` x the
-    true ones, with the centre of mass at the base's geometric centre (its link origin)."""
+def planned_parameters(a_true: np.ndarray, true_base_ratio: float = 0.8) -> np.ndarray:
+    """§IV planned model from the true parameters: target parameters zero; base mass and
+    inertia (about its centre of mass) the true ones divided by ``true_base_ratio`` (the
+    real base is "0.8 times smaller" than the planned one), centre of mass at the base's
+    geometric centre (its link origin). For the paper's chaser (true base 134.4 kg) that is
+    Table III: 168 kg, diag(21.6, 24.0, 26.4) kg m^2."""
+    if not (np.isfinite(true_base_ratio) and true_base_ratio > 0):
+        raise ConfigError(f"true_base_ratio must be a positive number, got {true_base_ratio}")
     m, _, Ic = dynamic_to_physical(a_true[:10])
-    base = physical_to_dynamic(base_scale * m, np.zeros(3), base_scale * Ic)
+    base = physical_to_dynamic(m / true_base_ratio, np.zeros(3), Ic / true_base_ratio)
     return np.concatenate([base, np.zeros(10)])
 
 

@@ -2,17 +2,22 @@
 <!--
   ffadapt paper chaser: base satellite + 7-DOF arm (R-P-R-P-R-P-P) + grasped target.
 
-  Mass properties are the paper's (Tables II-VI):
-    base     168 kg, I = diag(21.6, 24.0, 26.4) kg m^2 about its centre of mass,
-             centre of mass (0.05, 0, 0.05) m off the geometric centre (Table V);
+  Mass properties are the real system's of the paper (§IV, Tables II-VI):
+    base     0.8 x Table III: 134.4 kg, I = diag(17.28, 19.2, 21.12) kg m^2 about its centre
+             of mass (the planned model, the controller's initial estimate, has Table III's
+             168 kg and diag(21.6, 24.0, 26.4) kg m^2, with the centre of mass at the
+             geometric centre), centre of mass (0.05, 0, 0.05) m off the geometric centre
+             (Table V);
     links    3.3 kg each, I = 0.0056 kg m^2 about each axis (the paper's value, kept as given
              although a slender link of this length would have a larger transverse inertia);
     target   140 kg, I = diag(18, 20, 22) kg m^2 about its centre of mass,
-             centre of mass (0.05, 0, -0.05) m off the geometric centre (Table VI).
+             centre of mass (0.05, 0, -0.05) m off the geometric centre (Table VI); zero in
+             the planned model.
 
   Assumptions (the paper does not give them):
     * Base and target are boxes of 1.014 x 0.926 x 0.828 m: the uniform box of that size has
-      exactly the principal inertias of Tables III and IV for its mass, so the visual size
+      exactly the principal inertias of Tables III and IV for its mass (and of 0.8 x Table
+      III for 0.8 x its mass), so the visual size
       agrees with the inertia. Link frames of base and target sit at the box centres.
     * The arm is mounted on the base's +z face, 0.30 m towards +x from the centre, on a 5 cm
       flange (joint 1 at z = 0.464 m in the base frame).
@@ -44,8 +49,8 @@
     <inertial>
       <!-- centre of mass off the geometric centre by Table V -->
       <origin xyz="0.05 0.0 0.05" rpy="0 0 0"/>
-      <mass value="168.0"/>
-      <inertia ixx="21.6" ixy="0.0" ixz="0.0" iyy="24.0" iyz="0.0" izz="26.4"/>
+      <mass value="134.4"/>
+      <inertia ixx="17.28" ixy="0.0" ixz="0.0" iyy="19.2" iyz="0.0" izz="21.12"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>

@@ -27,7 +27,7 @@ def test_model_summary(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["model"]) == 0
     out, err = capsys.readouterr()
     assert err == ""
-    assert "total mass 331.1000 kg" in out
+    assert "total mass 297.5000 kg" in out
     assert f"joints (URDF order):           {URDF_ORDER}" in out
     assert f"inverted chain order (φ'=-φ):  {INVERTED_ORDER}" in out
     # cond(H) at the initial configuration, as printed (4 significant digits)
@@ -42,7 +42,7 @@ def test_model_summary_of_a_file(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["model", str(paper.CHASER_URDF), "--ee", "ee", "--target", "target"]
     assert main(argv) == 0
     out, _ = capsys.readouterr()
-    assert str(paper.CHASER_URDF) in out and "total mass 331.1000 kg" in out
+    assert str(paper.CHASER_URDF) in out and "total mass 297.5000 kg" in out
     assert "target link 'target'" in out
 
 
@@ -102,6 +102,6 @@ def test_console_script() -> None:
         [str(script), "model"], capture_output=True, text=True, timeout=60, check=False
     )
     assert result.returncode == 0, result.stderr
-    assert "total mass 331.1000 kg" in result.stdout
+    assert "total mass 297.5000 kg" in result.stdout
     assert INVERTED_ORDER in result.stdout
     assert result.stderr == ""

@@ -46,7 +46,7 @@ def test_writes_run_directory(tmp_path: Path) -> None:
         assert run.t[-1] == pytest.approx(0.05)
         assert summary["runs"][label]["steps"] == 50
     # the URDF written is the true model: its base mass is the paper's
-    assert '<mass value="168' in (out / "robot.urdf").read_text()
+    assert '<mass value="134.4' in (out / "robot.urdf").read_text()
 
 
 def test_sampled_mode_and_format(tmp_path: Path) -> None:

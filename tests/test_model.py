@@ -69,8 +69,8 @@ def test_total_mass(robot: FreeFloatingRobot) -> None:
 
 
 def test_paper_chaser_mass(paper_chaser: FreeFloatingRobot) -> None:
-    # 168 kg base + 7 x 3.3 kg links + 140 kg target (Tables II-IV)
-    assert paper_chaser.total_mass == pytest.approx(331.1, rel=1e-14)  # round-off of a sum
+    # 134.4 kg base (0.8 x Table III) + 7 x 3.3 kg links + 140 kg target (Tables II-IV)
+    assert paper_chaser.total_mass == pytest.approx(297.5, rel=1e-14)  # round-off of a sum
 
 
 def test_joint_orders(robot: FreeFloatingRobot) -> None:

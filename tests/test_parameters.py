@@ -301,26 +301,29 @@ def test_gamma_inv_bad_shape() -> None:
 
 
 def test_planned_parameters(paper_chaser) -> None:
-    """§IV planned model: target zero; base 0.8 x mass and inertia, CoM at the geometric
-    centre — from the true parameters of the shipped URDF (Tables III-VI)."""
+    """§IV: the shipped URDF is the real system (base 0.8 x Table III, target Table IV, CoM
+    offsets of Tables V and VI); the planned model has the target zero and the base of
+    Table III with its CoM at the geometric centre."""
     from ffadapt.regressor import Regressor
 
     a_true = Regressor(paper_chaser).parameters_from_urdf()
     truth = describe(a_true)
-    assert truth["base"]["mass"] == 168.0 and truth["target"]["mass"] == 140.0
+    assert truth["base"]["mass"] == 134.4 and truth["target"]["mass"] == 140.0
     # the URDF's numbers are the paper's, up to the round-off of the CoM shift (~1e-14)
     np.testing.assert_allclose(truth["base"]["com"], [0.05, 0.0, 0.05], atol=1e-14)
     np.testing.assert_allclose(truth["target"]["com"], [0.05, 0.0, -0.05], atol=1e-14)
-    np.testing.assert_allclose(truth["base"]["inertia"], np.diag([21.6, 24.0, 26.4]), atol=1e-13)
+    np.testing.assert_allclose(
+        truth["base"]["inertia"], 0.8 * np.diag([21.6, 24.0, 26.4]), atol=1e-13
+    )
     np.testing.assert_allclose(truth["target"]["inertia"], np.diag([18.0, 20.0, 22.0]), atol=1e-13)
 
     a_nom = planned_parameters(a_true)
     np.testing.assert_array_equal(a_nom[10:], 0.0)
     m, c, Ic = dynamic_to_physical(a_nom[:10])
-    assert m == pytest.approx(0.8 * 168.0, rel=1e-15)
+    assert m == pytest.approx(168.0, rel=1e-15)  # Table III
     np.testing.assert_array_equal(a_nom[1:4], 0.0)
     np.testing.assert_array_equal(c, 0.0)
-    np.testing.assert_allclose(Ic, 0.8 * np.diag([21.6, 24.0, 26.4]), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Ic, np.diag([21.6, 24.0, 26.4]), rtol=0, atol=1e-13)
     assert is_physical(a_nom[:10])
-    # other scale
-    assert planned_parameters(a_true, base_scale=0.5)[0] == pytest.approx(84.0, rel=1e-15)
+    # another ratio of true to planned base
+    assert planned_parameters(a_true, true_base_ratio=0.5)[0] == pytest.approx(268.8, rel=1e-15)

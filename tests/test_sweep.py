@@ -392,5 +392,5 @@ def test_cli_real_simulation_draw_pair(tmp_path: Path, capsys: pytest.CaptureFix
     non = rows[1]
     rel = 1e-12  # round-off of the parameter conversions
     assert non["final_target_mass_error"] == pytest.approx(-draw.target_mass, rel=rel)
-    expected = -(1 - draw.base_scale) * paper.BASE_MASS
+    expected = -(1 - draw.base_scale) * paper.TRUE_BASE_RATIO * paper.BASE_MASS  # true base
     assert non["final_base_mass_error"] == pytest.approx(expected, rel=rel)

@@ -19,7 +19,7 @@ from ffadapt.urdf import UnlimitedJointWarning
 
 CHASER = paper.CHASER_URDF.read_text(encoding="utf-8")
 LINK_INERTIA = '<inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>'
-BASE_INERTIA = '<inertia ixx="21.6" ixy="0.0" ixz="0.0" iyy="24.0" iyz="0.0" izz="26.4"/>'
+BASE_INERTIA = '<inertia ixx="17.28" ixy="0.0" ixz="0.0" iyy="19.2" iyz="0.0" izz="21.12"/>'
 PITCH_LIMIT = '<limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>'
 ANTENNA = (
     '<link name="antenna"/>'
@@ -158,7 +158,7 @@ def test_not_one_tree(tmp_path: Path) -> None:
         ),
         # zero mass with a nonzero inertia is no massless placeholder
         (substitute('<mass value="3.3"/>', '<mass value="0"/>'), ("'link1'", "non-positive mass")),
-        (substitute('<mass value="168.0"/>', '<mass value="nan"/>'), ("'base'", "mass")),
+        (substitute('<mass value="134.4"/>', '<mass value="nan"/>'), ("'base'", "mass")),
         # eigenvalues 0.0056 +- 0.01: indefinite
         (
             substitute(LINK_INERTIA, LINK_INERTIA.replace('ixy="0"', 'ixy="0.01"')),
@@ -168,9 +168,9 @@ def test_not_one_tree(tmp_path: Path) -> None:
             substitute(LINK_INERTIA, LINK_INERTIA.replace('izz="0.0056"', 'izz="0"')),
             ("'link1'", "not positive definite"),
         ),
-        # 60 > 21.6 + 24.0: no mass distribution has these principal moments
+        # 60 > 17.28 + 19.2: no mass distribution has these principal moments
         (
-            substitute(BASE_INERTIA, BASE_INERTIA.replace('izz="26.4"', 'izz="60.0"')),
+            substitute(BASE_INERTIA, BASE_INERTIA.replace('izz="21.12"', 'izz="60.0"')),
             ("'base'", "triangle inequality"),
         ),
     ],
@@ -191,7 +191,7 @@ def test_all_zero_inertial_is_massless(tmp_path: Path) -> None:
     text = substitute('<mass value="3.3"/>', '<mass value="0"/>')(CHASER)
     path = write(tmp_path, substitute(LINK_INERTIA, zero)(text))
     robot = load(path)
-    assert robot.total_mass == pytest.approx(331.1 - 3.3, rel=1e-14)  # round-off of a sum
+    assert robot.total_mass == pytest.approx(297.5 - 3.3, rel=1e-14)  # round-off of a sum
 
 
 def test_valid_chaser_loads_silently(tmp_path: Path) -> None:
