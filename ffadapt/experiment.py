@@ -113,6 +113,7 @@ def run_comparison(
             label: {
                 "complete": r.complete,
                 "message": r.message,
+                "stop_reason": r.stop_reason,
                 "steps": r.steps,
                 "wall_time": r.wall_time,
                 **r.metrics,

@@ -21,14 +21,22 @@ key                 shape       meaning
                                 NaN for a controller that estimates none
 ``a_true``          (20,)       true parameters
 ``param_names``     (20,)       names of the parameters (unicode)
-``lyapunov``        (N,)        Lyapunov function V; NaN where not defined
+``lyapunov``        (N,)        the Lyapunov function the exact reading certifies,
+                                V = 1/2 s_full^T H s_full + 1/2 ã^T Γ ã (s_full = v_r - v,
+                                H the true inertia); NaN where not defined
+``lyapunov_paper``  (N,)        the paper's eq. (15), 1/2 s_q^T H* s_q + 1/2 ã^T Γ ã (H* the
+                                reduced inertia of eq. 6); NaN where not defined
+``clearance``       (N,)        smallest signed distance between the collision shapes of
+                                bodies that are not neighbours in the chain [m] (negative:
+                                penetration depth); NaN where the robot has no collision
+                                shapes
 ``momentum``        (N, 6)      world linear momentum [kg m/s], then angular momentum about
                                 the world origin [kg m^2/s]
 ``metadata``        ()          JSON object (unicode): see :data:`METADATA_FIELDS`
 ==================  ==========  ===========================================================
 
-Every array except ``lyapunov`` and ``a_hat`` must be finite (those two may hold NaN, not
-±inf), and the quaternions of the three poses must have unit norm within :data:`QUAT_TOL`.
+Every array except ``lyapunov``, ``lyapunov_paper``, ``clearance`` and ``a_hat`` must be
+finite (those may hold NaN, not ±inf), and the quaternions of the three poses must have unit norm within :data:`QUAT_TOL`.
 The key list is exact: a missing or an unknown key is an error (extensions go into
 ``metadata``).
 """
@@ -51,13 +59,19 @@ from .exceptions import RunFileError
 
 #: number of estimated parameters: 10 for the base and 10 for the target
 NUM_PARAMS = 20
-#: keys that may hold NaN ("not defined"): the Lyapunov function, and the estimates of a
-#: controller that has none
-_MAY_BE_NAN = ("lyapunov", "a_hat")
+#: keys that may hold NaN ("not defined"): the Lyapunov functions and the estimates of a
+#: controller that has none, the clearance of a robot without collision shapes
+_MAY_BE_NAN = ("lyapunov", "lyapunov_paper", "clearance", "a_hat")
 #: tolerance on the norm of a stored unit quaternion
 QUAT_TOL = 1e-6
 #: file name of a run inside its directory
 RUN_FILE_NAME = "trajectory.npz"
+
+#: why a run stopped early (metadata ``stop_reason``, "" when complete): a joint beyond its
+#: position limits; the damped least-squares inverse or the controller's rank check failed;
+#: a non-finite state, torque or numerical failure; the controller raised or returned
+#: outputs of the wrong size; the run was interrupted (Ctrl-C, SIGTERM)
+STOP_REASONS = ("joint_limit", "singularity", "non_finite", "controller_error", "interrupted")
 
 #: required metadata fields and the JSON types they may have
 METADATA_FIELDS: dict[str, tuple[type, ...]] = {
@@ -70,6 +84,7 @@ METADATA_FIELDS: dict[str, tuple[type, ...]] = {
     "versions": (dict,),
     "complete": (bool,),  # False when the run stopped early (diverged, interrupted)
     "message": (str,),  # why it stopped early ("" when complete)
+    "stop_reason": (str,),  # the category of "message": one of STOP_REASONS, "" when complete
 }
 
 # key -> trailing shape; "n" stands for the number of joints, every key but the
@@ -87,6 +102,8 @@ _SAMPLED: dict[str, tuple[int | str, ...]] = {
     "ee_twist_des": (6,),
     "a_hat": (NUM_PARAMS,),
     "lyapunov": (),
+    "lyapunov_paper": (),
+    "clearance": (),
     "momentum": (6,),
 }
 _CONSTANT: dict[str, tuple[int, ...]] = {"a_true": (NUM_PARAMS,), "param_names": (NUM_PARAMS,)}
@@ -116,6 +133,8 @@ class Run:
     ee_twist_des: np.ndarray
     a_hat: np.ndarray
     lyapunov: np.ndarray
+    lyapunov_paper: np.ndarray
+    clearance: np.ndarray
     momentum: np.ndarray
     a_true: np.ndarray
     param_names: np.ndarray
@@ -155,6 +174,11 @@ class Run:
     def message(self) -> str:
         """Why the run stopped early (empty when complete)."""
         return str(self.metadata["message"])
+
+    @property
+    def stop_reason(self) -> str:
+        """The category of :attr:`message` (:data:`STOP_REASONS`; empty when complete)."""
+        return str(self.metadata["stop_reason"])
 
     @property
     def joint_names(self) -> list[str]:
@@ -341,6 +365,12 @@ def _check_metadata(raw: Any, fail: Callable[[str], RunFileError]) -> dict[str, 
         raise fail(f"metadata field 'joint_names' has duplicates: {names!r}")
     if not (math.isfinite(meta["dt"]) and meta["dt"] > 0):
         raise fail(f"metadata field 'dt' is {meta['dt']!r}, expected a positive number")
+    reason = meta["stop_reason"]
+    if reason not in ("", *STOP_REASONS) or (reason == "") != meta["complete"]:
+        raise fail(
+            f"metadata field 'stop_reason' is {reason!r} with complete = {meta['complete']}, "
+            f"expected one of {STOP_REASONS} for an incomplete run and '' for a complete one"
+        )
     rate = meta["control_rate"]
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise fail(f"metadata field 'control_rate' is {rate!r}, expected a positive number")

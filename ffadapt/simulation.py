@@ -35,10 +35,18 @@ import pinocchio as pin
 from threadpoolctl import threadpool_limits
 
 from .controllers.base import Controller, ControlOutput, Measurement, Reference
-from .exceptions import ConfigError, FFAdaptError, SimulationDiverged
+from .exceptions import ConfigError, SimulationDiverged, SingularityError
 from .model import FreeFloatingRobot
 
 MODES = ("continuous", "sampled")
+
+
+class _Stop(Exception):
+    """Ends a run early with a message and its category (:data:`~ffadapt.runfile.STOP_REASONS`)."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        self.reason = reason
+        super().__init__(message)
 
 
 @dataclass
@@ -48,8 +56,10 @@ class SimulationResult:
     Attributes:
         arrays: run-file arrays (``t``, ``base_pose``, ..., ``momentum``); ``a_true`` and
             ``param_names`` and ``metadata`` are added by the caller that knows them.
-        complete: False if the run stopped early (diverged).
+        complete: False if the run stopped early (diverged, interrupted).
         message: why it stopped early ("" if complete).
+        stop_reason: the category of ``message`` (:data:`ffadapt.runfile.STOP_REASONS`; ""
+            if complete).
         steps: integration steps taken.
         wall_time: [s].
     """
@@ -57,6 +67,7 @@ class SimulationResult:
     arrays: dict[str, np.ndarray]
     complete: bool = True
     message: str = ""
+    stop_reason: str = ""
     steps: int = 0
     wall_time: float = 0.0
     metadata: dict[str, object] = field(default_factory=dict)
@@ -111,6 +122,8 @@ class _Recorder:
             "ee_twist_des": (6,),
             "a_hat": (p,),
             "lyapunov": (),
+            "lyapunov_paper": (),
+            "clearance": (),
             "momentum": (6,),
         }
         self.data = {k: np.full((rows, *s), np.nan) for k, s in shapes.items()}
@@ -200,8 +213,37 @@ class Simulator:
     def _control(
         self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray
     ) -> tuple[ControlOutput, Reference]:
+        """The controller's output at ``(t, q, v, x_c)``; raises :class:`_Stop` when the
+        state is not finite (an RK4 stage can leave the finite numbers before a step ends),
+        the controller raises, or its outputs have the wrong size or a non-finite torque."""
+        if not (_finite(q) and _finite(v) and _finite(xc)):
+            raise _Stop("non_finite", f"non-finite state at t = {t:.6g} s")
         ref = self._reference(t)
-        out = self.controller.compute(Measurement(t, q, v), ref, xc)
+        try:
+            out = self.controller.compute(Measurement(t, q, v), ref, xc)
+        except SingularityError as e:
+            raise _Stop("singularity", f"stopped at t = {t:.6g} s: {e}") from e
+        except (FloatingPointError, ArithmeticError) as e:
+            raise _Stop("non_finite", f"numerical failure at t = {t:.6g} s: {e}") from e
+        except np.linalg.LinAlgError as e:
+            raise _Stop("singularity", f"numerical failure at t = {t:.6g} s: {e}") from e
+        except Exception as e:  # a controller's own error ends the run, keeping what it had
+            what = str(e).splitlines()[0] if str(e) else ""
+            raise _Stop(
+                "controller_error",
+                f"controller error at t = {t:.6g} s: {type(e).__name__}"
+                + (f": {what}" if what else ""),
+            ) from e
+        tau, xdot = out.tau, out.state_derivative
+        if getattr(tau, "shape", None) != (self.n,) or getattr(xdot, "shape", None) != xc.shape:
+            raise _Stop(
+                "controller_error",
+                f"controller returned tau of shape {np.shape(tau)} and state_derivative of "
+                f"shape {np.shape(xdot)} at t = {t:.6g} s, expected ({self.n},) and "
+                f"{xc.shape}",
+            )
+        if not _finite(tau):
+            raise _Stop("non_finite", f"controller returned a non-finite torque at t = {t:.6g} s")
         return out, ref
 
     def _accel(self, q: np.ndarray, v: np.ndarray, tau_urdf: np.ndarray) -> np.ndarray:
@@ -292,22 +334,28 @@ class Simulator:
         if a_hat is not None and d["a_hat"].shape[1] == len(a_hat):
             d["a_hat"][k] = a_hat
         if self._Gamma is not None and out.reference_velocity is not None and a_hat is not None:
-            s_full = out.reference_velocity - v
-            H = pin.crba(self.plant, self.pdata, q)
-            a_err = self.a_true - a_hat
-            d["lyapunov"][k] = 0.5 * s_full @ H @ s_full + 0.5 * a_err @ self._Gamma @ a_err
+            V, V_paper = lyapunov_functions(
+                pin.crba(self.plant, self.pdata, q),
+                out.reference_velocity - v,
+                self.a_true - a_hat,
+                self._Gamma,
+            )
+            d["lyapunov"][k] = V
+            d["lyapunov_paper"][k] = V_paper
         d["momentum"][k] = _world_momentum(self.plant, self.pdata, q, v)
         rec.k += 1
 
-    def _check(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> str:
+    def _check(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> None:
+        """Raise :class:`_Stop` if the state after a step is not finite or beyond a limit."""
         if not (_finite(q) and _finite(v) and _finite(xc)):
-            return f"non-finite state at t = {t:.6g} s"
+            raise _Stop("non_finite", f"non-finite state at t = {t:.6g} s")
         if self.check_limits:
             for i, (p, (lo, hi)) in enumerate(zip(q[7:].tolist(), self._limits)):
                 if p < lo or p > hi:
                     name = self.robot.inverted_joint_names[i]
-                    return f"joint {name} left its position limits at t = {t:.6g} s"
-        return ""
+                    raise _Stop(
+                        "joint_limit", f"joint {name} left its position limits at t = {t:.6g} s"
+                    )
 
     # ------------------------------------------------------------------ run
     def run(
@@ -322,8 +370,11 @@ class Simulator:
         """Simulate from the inverted-chain state ``(q0, v0)`` for ``duration`` seconds.
 
         A run that diverges (non-finite state, a joint beyond its limits, an error in the
-        controller) stops there; the result keeps the samples until then with
-        ``complete=False`` (or :class:`SimulationDiverged` carrying it, if asked).
+        controller) or is interrupted (``KeyboardInterrupt``: Ctrl-C, or SIGTERM where the
+        CLI maps it so) stops there; the result keeps the samples until then with
+        ``complete=False``, the message and its category ``stop_reason``
+        (:data:`ffadapt.runfile.STOP_REASONS`), or :class:`SimulationDiverged` carrying it,
+        if asked.
 
         BLAS runs single-threaded meanwhile: on a busy machine OpenBLAS's threads made one
         6x13 least-squares solve with two right-hand sides take 16 ms instead of 7 us, and
@@ -365,15 +416,12 @@ class Simulator:
                 delay=1.0,
             )
         t0 = time.perf_counter()
-        message = ""
+        message = reason = ""
         step = 0
         try:
             for c in range(ctrl_steps + 1):
                 t = c * self.substeps * self.dt
                 out, ref = self._control(t, q, v, xc)
-                if not _finite(out.tau):
-                    message = f"controller returned a non-finite torque at t = {t:.6g} s"
-                    break
                 if c % self.record_every == 0:
                     self._record(rec, t, q, v, out, ref, xc)
                 if c == ctrl_steps:
@@ -386,15 +434,15 @@ class Simulator:
                     t_next = (c + 1) * self.substeps * self.dt  # the next iteration's t
                     q, v, xc = self._rk4_step(t, q, v, xc, None, out, t_next)
                 step += self.substeps
-                message = self._check(t + self.substeps * self.dt, q, v, xc)
-                if message:
-                    break
+                self._check(t + self.substeps * self.dt, q, v, xc)
                 if bar is not None:
                     bar.update(1)
-        except (FloatingPointError, np.linalg.LinAlgError, ArithmeticError) as e:
-            message = f"numerical failure at t = {step * self.dt:.6g} s: {e}"
-        except FFAdaptError as e:  # e.g. a non-finite state reaching the controller
-            message = f"stopped at t = {step * self.dt:.6g} s: {e}"
+        except _Stop as e:
+            message, reason = str(e), e.reason
+        except (FloatingPointError, ArithmeticError) as e:  # in the plant or the integrator
+            message, reason = f"numerical failure at t = {step * self.dt:.6g} s: {e}", "non_finite"
+        except KeyboardInterrupt:
+            message, reason = f"interrupted at t = {step * self.dt:.6g} s", "interrupted"
         finally:
             if bar is not None:
                 bar.close()
@@ -402,12 +450,42 @@ class Simulator:
             arrays=rec.trimmed(),
             complete=not message,
             message=message,
+            stop_reason=reason,
             steps=step,
             wall_time=time.perf_counter() - t0,
         )
         if message and raise_on_divergence:
             raise SimulationDiverged(message, step * self.dt, result)
         return result
+
+
+def lyapunov_functions(
+    H: np.ndarray, s_full: np.ndarray, a_err: np.ndarray, Gamma: np.ndarray
+) -> tuple[float, float]:
+    """The two Lyapunov functions of a run, from the true inertia and the errors.
+
+    Args:
+        H: (6+n, 6+n) true inertia matrix of the inverted chain at the state.
+        s_full: (6+n,) ``v_r - v = [s; s_q]`` (eqs. 10, 14), LOCAL.
+        a_err: (p,) parameter error ``ã = a - â``.
+        Gamma: (p, p) Γ, the inverse of the adaptation gain of (13).
+
+    Returns:
+        ``V = 1/2 s_full^T H s_full + 1/2 ã^T Γ ã`` — the function the exact reading
+        certifies (``Vdot = -s^T Λ s - s_q^T Λ_q s_q``, DLS damping aside) — and the paper's
+        eq. (15), ``V_15 = 1/2 s_q^T H* s_q + 1/2 ã^T Γ ã`` with the reduced inertia
+        ``H* = H_m - H_em^T H_e^-1 H_em`` (eq. 6). The two agree while
+        ``H_e s + H_em s_q = 0`` (then ``s_full^T H s_full = s_q^T H* s_q``), which the exact
+        reading does not keep.
+    """
+    H_e, H_em, H_m = H[:6, :6], H[:6, 6:], H[6:, 6:]
+    s_q = s_full[6:]
+    H_star = H_m - H_em.T @ np.linalg.solve(H_e, H_em)
+    parameter_term = 0.5 * a_err @ Gamma @ a_err
+    return (
+        float(0.5 * s_full @ H @ s_full + parameter_term),
+        float(0.5 * s_q @ H_star @ s_q + parameter_term),
+    )
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -537,6 +615,7 @@ def simulate(
         "wall_time": result.wall_time,
         "complete": result.complete,
         "message": result.message,
+        "stop_reason": result.stop_reason,
     }
     if extra_metadata:
         metadata.update(extra_metadata)

@@ -20,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from regression_cases import CASES, DATA_DIR, path_of, simulate_case
 
+from ffadapt.exceptions import RunFileError
 from ffadapt.runfile import load_run, save_run
 
 
@@ -37,12 +38,16 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         path = path_of(name)
         if path.exists():
-            old = load_run(path)
-            dev = max(
-                float(np.max(np.abs(getattr(old, k) - getattr(result.run, k))))
-                for k in ("ee_pose", "phi", "dphi", "tau", "a_hat")
-            )
-            print(f"{name}: largest difference from the saved run {dev:.3g}")
+            try:
+                old = load_run(path)
+            except RunFileError as e:  # e.g. written before a key was added to run files
+                print(f"{name}: the saved run cannot be read ({e.problem})")
+            else:
+                dev = max(
+                    float(np.max(np.abs(getattr(old, k) - getattr(result.run, k))))
+                    for k in ("ee_pose", "phi", "dphi", "tau", "a_hat")
+                )
+                print(f"{name}: largest difference from the saved run {dev:.3g}")
         else:
             print(f"{name}: no saved run yet")
         if args.write:

@@ -71,6 +71,94 @@ def test_lyapunov_function_never_increases(scenario) -> None:
     assert V[-1] < V[0]
 
 
+def test_paper_lyapunov_function_is_the_certified_one_minimised_over_s(scenario) -> None:
+    """Eq. (15) V_15 = 1/2 s_q^T H* s_q + ... and the certified V = 1/2 s_full^T H s_full + ...
+    share the parameter term, and for a given s_q the smallest s_full^T H s_full over s is
+    s_q^T H* s_q (Schur complement), reached at s = -H_e^-1 H_em s_q: so V >= V_15 on every
+    recorded row, and the two agree where H_e s + H_em s_q = 0."""
+    from ffadapt.simulation import lyapunov_functions
+
+    res = simulate(scenario, adapt=True, duration=1.0)
+    V, V15 = res.run.lyapunov, res.run.lyapunov_paper
+    assert np.all(np.isfinite(V)) and np.all(np.isfinite(V15))
+    # round-off of a 13x13 quadratic form of entries up to ~1e3 and a 6x6 solve
+    assert np.all(V15 <= V * (1 + 1e-12)), np.max(V15 - V)
+    rng = np.random.default_rng(7)
+    q, _ = scenario.robot.to_inverted(*scenario.robot.random_state(rng))
+    model = scenario.plant_model()
+    H = pin.crba(model, model.createData(), q)
+    s_q = rng.normal(size=scenario.robot.n)
+    s = -np.linalg.solve(H[:6, :6], H[:6, 6:] @ s_q)
+    a_err = rng.normal(size=20)
+    Gamma = scenario.gains.Gamma
+    V_a, V15_a = lyapunov_functions(H, np.concatenate([s, s_q]), a_err, Gamma)
+    assert V15_a == pytest.approx(V_a, rel=1e-12)
+    V_b, V15_b = lyapunov_functions(H, np.concatenate([s + 0.1, s_q]), a_err, Gamma)
+    assert V15_b == pytest.approx(V15_a, rel=1e-14) and V_b > V_a
+
+
+class _Raising(Exception):
+    pass
+
+
+@pytest.mark.parametrize(
+    ("misbehaviour", "reason", "text"),
+    [
+        ("raise", "controller_error", "controller error at t = 0.05 s: _Raising: broken"),
+        ("short_tau", "controller_error", "controller returned tau of shape (5,)"),
+        ("long_state", "controller_error", "state_derivative of shape (29,)"),
+        ("nan_tau", "non_finite", "controller returned a non-finite torque at t = 0.05 s"),
+    ],
+)
+def test_a_misbehaving_controller_stops_the_run_and_keeps_it(
+    scenario, misbehaviour: str, reason: str, text: str
+) -> None:
+    """A controller that raises or returns outputs of the wrong size or non-finite torques
+    ends the run at that instant with the category and a message naming it; the rows
+    simulated until then are kept in a valid run."""
+    from ffadapt.controllers import AdaptiveController, ControlOutput
+
+    class Faulty(AdaptiveController):
+        def compute(self, measurement, reference, state):
+            out = super().compute(measurement, reference, state)
+            if measurement.t < 0.05:
+                return out
+            if misbehaviour == "raise":
+                raise _Raising("broken")
+            if misbehaviour == "short_tau":
+                return ControlOutput(out.tau[:5], out.state_derivative)
+            if misbehaviour == "long_state":
+                return ControlOutput(out.tau, np.zeros(29))
+            return ControlOutput(np.full(7, np.nan), out.state_derivative)
+
+    ctrl = Faulty(scenario.robot, scenario.gains, scenario.a_nominal, regressor=scenario.regressor)
+    res = simulate(scenario, controller=ctrl, duration=0.2)
+    assert not res.complete and res.stop_reason == reason
+    assert text in res.message, res.message
+    assert res.run.stop_reason == reason and not res.run.complete
+    assert res.run.num_samples == 5 and res.run.t[-1] == pytest.approx(0.04)  # rows every 10 ms
+
+
+def test_a_joint_leaving_its_range_is_a_joint_limit_stop(scenario) -> None:
+    """A run whose joint range is made too narrow to hold the start stops at once with the
+    category ``joint_limit``."""
+    import dataclasses
+
+    robot = scenario.robot
+    limits = robot.limits
+    narrow = dataclasses.replace(limits, lower=scenario.phi0 - 1e-4, upper=scenario.phi0 + 1e-4)
+    object.__setattr__(robot, "limits", narrow)
+    try:
+        sim = Simulator(
+            robot, scenario.plant_model(), scenario.controller(adapt=True),
+            scenario.trajectory(), dt=1e-3,
+        )  # fmt: skip
+        res = sim.run(*scenario.initial_state(), 1.0)
+    finally:
+        object.__setattr__(robot, "limits", limits)
+    assert res.stop_reason == "joint_limit" and "left its position limits" in res.message
+
+
 def test_printed_reading_runs_and_differs(scenario) -> None:
     """The printed reading is offered as in the paper's text: it runs, and it is a different
     controller (its phiddot_r is not the derivative of its phidot_r)."""

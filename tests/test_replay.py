@@ -103,6 +103,8 @@ def synthetic_run(
         "a_true": np.zeros(NUM_PARAMS),
         "param_names": np.array([f"a{i}" for i in range(NUM_PARAMS)]),
         "lyapunov": np.full(N, np.nan),
+        "lyapunov_paper": np.full(N, np.nan),
+        "clearance": np.full(N, np.nan),
         "momentum": np.zeros((N, 6)),
         "metadata": {
             "ee_link": robot.ee_link,
@@ -114,6 +116,7 @@ def synthetic_run(
             "versions": {},
             "complete": complete,
             "message": "" if complete else "synthetic early stop",
+            "stop_reason": "" if complete else "interrupted",
         },
     }
 

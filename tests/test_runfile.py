@@ -47,6 +47,8 @@ def make_arrays(seed: int = 0) -> dict[str, Any]:
         "a_true": rng.normal(size=NUM_PARAMS),
         "param_names": np.array([f"p{i}" for i in range(NUM_PARAMS)]),
         "lyapunov": lyap,
+        "lyapunov_paper": lyap.copy(),
+        "clearance": rng.uniform(-0.1, 1.0, N),
         "momentum": rng.normal(size=(N, 6)),
         "metadata": {
             "ee_link": "ee",
@@ -58,6 +60,7 @@ def make_arrays(seed: int = 0) -> dict[str, Any]:
             "versions": {"ffadapt": "0.1.0"},
             "complete": True,
             "message": "",
+            "stop_reason": "",
         },
     }
 
@@ -121,9 +124,25 @@ def test_readable_with_plain_numpy(tmp_path: Path) -> None:
 
 def test_incomplete_run_and_message(tmp_path: Path) -> None:
     arrays = make_arrays()
-    arrays["metadata"] = {**arrays["metadata"], "complete": False, "message": "diverged at 3.6 s"}
+    arrays["metadata"] = {
+        **arrays["metadata"],
+        "complete": False,
+        "message": "diverged at 3.6 s",
+        "stop_reason": "non_finite",
+    }
     run = load_run(save_run(tmp_path / "trajectory.npz", arrays))
     assert not run.complete and run.message == "diverged at 3.6 s"
+    assert run.stop_reason == "non_finite"
+
+
+@pytest.mark.parametrize(
+    ("complete", "reason"), [(False, ""), (True, "joint_limit"), (False, "exploded")]
+)
+def test_stop_reason_must_match_completeness(tmp_path: Path, complete: bool, reason: str) -> None:
+    """An incomplete run names one of the categories; a complete one names none."""
+    arrays = make_arrays()
+    arrays["metadata"] = {**arrays["metadata"], "complete": complete, "stop_reason": reason}
+    assert "metadata field 'stop_reason'" in _problem(tmp_path, arrays)
 
 
 def test_atomic_write_leaves_no_temporary_and_honours_umask(tmp_path: Path) -> None:
