@@ -14,8 +14,9 @@ DURATION = 2.0  # [s]
 robot = ffadapt.FreeFloatingRobot.from_urdf("models/chaser.urdf", "ee", target_link="target")
 print(robot.joint_names, robot.inverted_joint_names, f"{robot.total_mass:.1f} kg")
 
-# a scenario: §IV of the paper on that chaser (true and planned parameters, start, circle, gains)
-scenario = get_scenario("paper")
+# a scenario: §IV of the paper (true and planned parameters, start, circle) with gains that a
+# 1 kHz controller can realise ("paper" has every gain as printed and needs a 0.1 ms step)
+scenario = get_scenario("practical")
 q, v = scenario.initial_state()  # inverted chain: end-effector pose, reversed joints
 dyn = ffadapt.compute_dynamics(scenario.robot, q, v)
 print("sigma_min(J*_e) =", np.linalg.svd(dyn.J_star_e, compute_uv=False)[-1])

@@ -205,7 +205,7 @@ class Case:
 
 def _case_from_scenario(sc: Any) -> Case:
     q, v = sc.initial_state()
-    return Case("paper", sc.robot, sc.regressor, sc.controller(adapt=True), sc.plant_model(),
+    return Case(sc.name, sc.robot, sc.regressor, sc.controller(adapt=True), sc.plant_model(),
                 sc.trajectory(), q, v)  # fmt: skip
 
 
@@ -325,10 +325,10 @@ def run_benchmark(
 
 def _run_benchmark(settings: Settings, log: Callable[[str], None] | None) -> dict[str, Any]:
     from . import __version__
-    from .scenarios import paper_scenario
+    from .scenarios import practical_scenario
 
     say = log or (lambda msg: None)
-    sc = paper_scenario()
+    sc = practical_scenario()
     case = _case_from_scenario(sc)
     floor_names, _ = case.floor_calls()
     say("timing the paper scenario's floors, controller and steps ...")

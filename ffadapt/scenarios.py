@@ -1,10 +1,12 @@
 """Scenarios: robot, true and planned parameters, start, trajectory, gains and steps.
 
-The ``"paper"`` scenario is §IV: the chaser of ``models/chaser.urdf`` holding the target,
-tracking a circle of radius 0.30 m inclined 30 deg about the inertial x axis, from rest with
-zero total momentum; true parameters from the URDF (the real system: base 0.8 x Table III,
-target Table IV, centre-of-mass offsets of Tables V and VI), planned ones with the target's
-parameters zero and the base of Table III, centre of mass at the geometric centre. The choices the paper leaves open are documented on
+The ``"paper"`` scenario is §IV with every number as printed; ``"practical"`` is the same
+experiment with gains a 1 kHz controller can realise. Both put the chaser of
+``models/chaser.urdf`` holding the target on a circle of radius 0.30 m inclined 30 deg
+about the inertial x axis, from rest with zero total momentum; true parameters from the
+URDF (the real system: base 0.8 x Table III, target Table IV, centre-of-mass offsets of
+Tables V and VI), planned ones with the target's parameters zero and the base of Table III,
+centre of mass at the geometric centre. The choices the paper leaves open are documented on
 :func:`paper_scenario`.
 """
 
@@ -157,30 +159,20 @@ class Scenario:
         return PARAM_NAMES
 
 
-def paper_scenario(
+def _section_iv(
+    name: str,
+    gains: str | Gains,
     *,
-    gains: str | Gains = "practical",
-    duration: float = 32.0,
-    dt: float = 1e-3,
-    mode: str = "continuous",
-    control_rate: float | None = None,
-    robot: FreeFloatingRobot | None = None,
-    seed: int | None = None,
+    duration: float,
+    dt: float,
+    mode: str,
+    control_rate: float | None,
+    robot: FreeFloatingRobot | None,
+    nullspace_gain: float,
+    centering_gain: float,
 ) -> Scenario:
-    """§IV of the paper (deterministic: ``seed`` is accepted for a uniform factory
-    signature and not used), with these choices of ours (not in the paper):
-
-    * start: base at the origin, attitude :data:`ffadapt.paper.INITIAL_BASE_POSE` (its z
-      axis normal to the circle's plane), joints at :data:`ffadapt.paper.INITIAL_PHI`, at
-      rest (zero momentum);
-    * circle: 0.30 m, 30 deg about the world x axis, through the initial end-effector
-      position (the centre 0.30 m along -x from it), one revolution per 30 s at full speed,
-      reached by a 2 s smoothstep ramp of the angular rate; desired orientation constant
-      (the initial one);
-    * duration 32 s (one revolution); gains ``"practical"`` (the paper's with K_v's
-      orientation entries 20 instead of 3000, see :meth:`Gains.practical`), step 1 ms,
-      controller in the loop (continuous mode); rows recorded every 10 ms.
-    """
+    """The experiment of §IV on the shipped chaser, with the choices the paper leaves open
+    (documented on :func:`paper_scenario`) and the given gains and steps."""
     robot = paper.load_paper_chaser() if robot is None else robot
     if isinstance(gains, str):
         if gains not in GAIN_SETS:
@@ -189,12 +181,12 @@ def paper_scenario(
     reg = Regressor(robot)
     a_true = reg.parameters_from_urdf()
     return Scenario(
-        name="paper",
+        name=name,
         robot=robot,
         phi0=np.asarray(paper.INITIAL_PHI, dtype=float).copy(),
         base_pose0=np.asarray(paper.INITIAL_BASE_POSE, dtype=float).copy(),
         a_true=a_true,
-        a_nominal=planned_parameters(a_true),
+        a_nominal=planned_parameters(a_true, paper.TRUE_BASE_RATIO),
         gains=gains,
         circle={
             "radius": 0.30,
@@ -206,44 +198,90 @@ def paper_scenario(
         dt=dt,
         mode=mode,
         control_rate=control_rate,
+        nullspace_gain=nullspace_gain,
+        centering_gain=centering_gain,
         regressor=reg,
     )
 
 
-def paper_printed_gains_scenario(**options: Any) -> Scenario:
-    """§IV with the gains exactly as printed (K_v orientation entries 3000 1/s) and the
-    0.1 ms step they need (README, "Gains and step")."""
-    options.setdefault("dt", 1e-4)
-    sc = paper_scenario(gains="paper", **options)
-    return sc.replace(name="paper-printed-gains")
+def paper_scenario(
+    *,
+    duration: float = 32.0,
+    dt: float = 1e-4,
+    mode: str = "continuous",
+    control_rate: float | None = None,
+    robot: FreeFloatingRobot | None = None,
+    seed: int | None = None,
+) -> Scenario:
+    """§IV of the paper with every number as printed: the gains of :meth:`Gains.paper`
+    (K_v = diag(20, 20, 20, 3000, 3000, 3000), Λ = 0.3 I, Λ_q = 0.2 I, Γ⁻¹), the real and
+    planned parameters of §IV and Tables III-VI, the controller of eqs. (9)-(14) without
+    additions (no null-space term), inside the integrator; the step is 0.1 ms, which the
+    orientation gain of 3000 1/s (a 0.33 ms time constant) needs. ``seed`` is accepted for a
+    uniform factory signature and not used (the scenario is deterministic).
+
+    The choices of ours (not in the paper):
+
+    * start: base at the origin, attitude :data:`ffadapt.paper.INITIAL_BASE_POSE`, joints
+      at :data:`ffadapt.paper.INITIAL_PHI`, at rest (zero momentum);
+    * circle: 0.30 m, 30 deg about the world x axis, through the initial end-effector
+      position (the centre 0.30 m along -x from it), one revolution per 30 s at full speed,
+      reached by a 2 s smoothstep ramp of the angular rate; desired orientation constant
+      (the initial one);
+    * duration 32 s (one revolution); rows recorded every 10 ms.
+    """
+    return _section_iv(
+        "paper", "paper", duration=duration, dt=dt, mode=mode, control_rate=control_rate,
+        robot=robot, nullspace_gain=0.0, centering_gain=0.0,
+    )  # fmt: skip
 
 
-def paper_fast_adaptation_scenario(**options: Any) -> Scenario:
-    """§IV with the ``practical`` gains and Γ⁻¹ ten times the paper's: the same experiment
-    with faster adaptation (README, "Gains and step")."""
-    sc = paper_scenario(**options)
+def practical_scenario(
+    *,
+    duration: float = 32.0,
+    dt: float = 1e-3,
+    mode: str = "continuous",
+    control_rate: float | None = None,
+    robot: FreeFloatingRobot | None = None,
+    seed: int | None = None,
+) -> Scenario:
+    """§IV as :func:`paper_scenario`, with gains a 1 kHz controller can realise
+    (:meth:`Gains.practical`: K_v's orientation entries 20 instead of 3000 1/s, Λ and Λ_q ten
+    times the paper's, Γ⁻¹ as printed), a 1 ms step, and the null-space term that steers
+    the redundant joint towards mid-range (K_n = 2 1/s, K_c = 0.5 rad²/s)."""
+    return _section_iv(
+        "practical", "practical", duration=duration, dt=dt, mode=mode,
+        control_rate=control_rate, robot=robot, nullspace_gain=2.0, centering_gain=0.5,
+    )  # fmt: skip
+
+
+def practical_fast_adaptation_scenario(**options: Any) -> Scenario:
+    """:func:`practical_scenario` with Γ⁻¹ ten times the paper's: the same experiment with
+    faster adaptation."""
+    sc = practical_scenario(**options)
     g = sc.gains
     fast = Gains(
         g.K_v, g.Lambda, g.Lambda_q, 10.0 * g.Gamma_inv, name="practical-fast-adaptation", n=g.n
     )
-    return sc.replace(name="paper-fast-adaptation", gains=fast)
+    return sc.replace(name="practical-fast-adaptation", gains=fast)
 
 
-def paper_sampled_scenario(**options: Any) -> Scenario:
-    """§IV with the controller sampled at 1 kHz and its torque held between samples, as on
-    a robot (and about three times faster to simulate than the continuous default)."""
+def practical_sampled_scenario(**options: Any) -> Scenario:
+    """:func:`practical_scenario` with the controller sampled at 1 kHz and its torque held
+    between samples, as on a robot (and about three times faster to simulate)."""
     options.setdefault("mode", "sampled")
     options.setdefault("control_rate", 1000.0)
-    return paper_scenario(**options).replace(name="paper-sampled")
+    return practical_scenario(**options).replace(name="practical-sampled")
 
 
 def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
-    """§IV with a random true target drawn from ``seed``: mass uniform in [70, 210] kg,
-    principal inertias the paper's scaled by mass/140 and by a factor uniform in [0.8, 1.2]
-    each (redrawn until the triangle inequality holds), centre-of-mass deviation uniform in
-    [-0.1, 0.1] m per axis. The planned model is the paper's (target zero, base 0.8x)."""
+    """:func:`practical_scenario` with a random true target drawn from ``seed``: mass
+    uniform in [70, 210] kg, principal inertias the paper's scaled by mass/140 and by a
+    factor uniform in [0.8, 1.2] each (redrawn until the triangle inequality holds),
+    centre-of-mass deviation uniform in [-0.1, 0.1] m per axis. The planned model is the
+    paper's (target zero, base of Table III)."""
     rng = np.random.default_rng(0 if seed is None else seed)
-    sc = paper_scenario(**options)
+    sc = practical_scenario(**options)
     mass = rng.uniform(70.0, 210.0)
     while True:
         I = np.asarray(paper.TARGET_INERTIA) * mass / paper.TARGET_MASS * rng.uniform(0.8, 1.2, 3)
@@ -258,9 +296,9 @@ def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
 #: registry of named scenarios: name -> factory(**options) -> Scenario
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "paper": paper_scenario,
-    "paper-printed-gains": paper_printed_gains_scenario,
-    "paper-fast-adaptation": paper_fast_adaptation_scenario,
-    "paper-sampled": paper_sampled_scenario,
+    "practical": practical_scenario,
+    "practical-fast-adaptation": practical_fast_adaptation_scenario,
+    "practical-sampled": practical_sampled_scenario,
     "random-target": random_target_scenario,
 }
 

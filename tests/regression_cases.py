@@ -7,28 +7,28 @@ from pathlib import Path
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
-#: name -> simulate() settings on the paper scenario; short runs, recorded every 10 ms
+#: name -> simulate() settings on the practical scenario; short runs, recorded every 10 ms
 CASES: dict[str, dict[str, object]] = {
-    "paper_continuous_adaptive": {
+    "practical_continuous_adaptive": {
         "adapt": True,
         "mode": "continuous",
         "duration": 1.0,
         "record_dt": 0.01,
     },
-    "paper_continuous_non_adaptive": {
+    "practical_continuous_non_adaptive": {
         "adapt": False,
         "mode": "continuous",
         "duration": 1.0,
         "record_dt": 0.01,
     },
-    "paper_sampled_adaptive": {
+    "practical_sampled_adaptive": {
         "adapt": True,
         "mode": "sampled",
         "control_rate": 1000.0,
         "duration": 1.0,
         "record_dt": 0.01,
     },
-    "paper_sampled_non_adaptive": {
+    "practical_sampled_non_adaptive": {
         "adapt": False,
         "mode": "sampled",
         "control_rate": 1000.0,
@@ -40,12 +40,12 @@ CASES: dict[str, dict[str, object]] = {
 
 def simulate_case(name: str):
     """Re-simulate one case; returns the :class:`~ffadapt.simulation.SimulationResult`."""
-    from ffadapt.scenarios import paper_scenario
+    from ffadapt.scenarios import practical_scenario
     from ffadapt.simulation import simulate
 
     settings = dict(CASES[name])
     adapt = bool(settings.pop("adapt"))
-    return simulate(paper_scenario(), adapt=adapt, **settings)  # type: ignore[arg-type]
+    return simulate(practical_scenario(), adapt=adapt, **settings)  # type: ignore[arg-type]
 
 
 def path_of(name: str) -> Path:

@@ -44,7 +44,7 @@ def test_writes_run_directory(tmp_path: Path) -> None:
         assert run.complete and run.metadata["adapt"] is adapt
         assert run.metadata["mode"] == "continuous" and run.metadata["control_rate"] is None
         assert run.t[-1] == pytest.approx(0.05)
-        assert summary["runs"][label]["steps"] == 50
+        assert summary["runs"][label]["steps"] == 500  # the paper scenario's step is 0.1 ms
     # the URDF written is the true model: its base mass is the paper's
     assert '<mass value="134.4' in (out / "robot.urdf").read_text()
 
@@ -58,7 +58,7 @@ def test_sampled_mode_and_format(tmp_path: Path) -> None:
     run = load_run(out / "adaptive" / "trajectory.npz")
     assert run.metadata["control_rate"] == 500.0
     np.testing.assert_allclose(np.diff(run.t), 0.002)  # a row per control sample
-    # zero-order hold: the torque is constant over each 2 ms sample (two 1 ms steps)
+    # zero-order hold: the torque is constant over each 2 ms sample (twenty 0.1 ms steps)
     assert run.num_samples == 26
 
 

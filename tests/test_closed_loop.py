@@ -13,13 +13,13 @@ import pytest
 
 from ffadapt.controllers import Measurement, Reference
 from ffadapt.metrics import orientation_error_angle, position_error
-from ffadapt.scenarios import paper_scenario
+from ffadapt.scenarios import practical_scenario
 from ffadapt.simulation import Simulator, simulate
 
 
 @pytest.fixture(scope="module")
 def scenario():
-    return paper_scenario()
+    return practical_scenario()
 
 
 def test_exact_parameters_error_decays_exponentially(scenario) -> None:
@@ -183,7 +183,7 @@ def test_exact_parameters_track_to_round_off_over_the_run(scenario) -> None:
 
 @pytest.fixture(scope="module")
 def non_adaptive_run(scenario):
-    """The non-adaptive run of the default scenario (the same in paper-fast-adaptation:
+    """The non-adaptive run of the default scenario (the same in practical-fast-adaptation:
     the scenarios differ only in Γ⁻¹, which a frozen estimate does not use)."""
     return simulate(scenario, adapt=False)
 
@@ -209,11 +209,11 @@ def test_adaptation_beats_no_adaptation(scenario, non_adaptive_run) -> None:
 
 @pytest.mark.slow
 def test_fast_adaptation_beats_no_adaptation_tenfold(non_adaptive_run) -> None:
-    """paper-fast-adaptation (Γ⁻¹ x 10): the adaptive run's final-second RMS position error
+    """practical-fast-adaptation (Γ⁻¹ x 10): the adaptive run's final-second RMS position error
     is at least ten times smaller than the non-adaptive run's (measured 20.7x)."""
     from ffadapt.scenarios import get_scenario
 
-    adaptive = simulate(get_scenario("paper-fast-adaptation"), adapt=True)
+    adaptive = simulate(get_scenario("practical-fast-adaptation"), adapt=True)
     assert adaptive.complete, adaptive.message
     a = adaptive.metrics["final_second_rms_position_error"]
     b = non_adaptive_run.metrics["final_second_rms_position_error"]

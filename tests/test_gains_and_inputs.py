@@ -18,14 +18,14 @@ from ffadapt.controllers import AdaptiveController, Measurement, Reference
 from ffadapt.gains import Gains
 from ffadapt.orientation import orientation_error, orientation_error_rate
 from ffadapt.parameters import PARAM_NAMES
-from ffadapt.scenarios import Scenario, paper_scenario
+from ffadapt.scenarios import Scenario, practical_scenario
 
 GAIN_SIZES = {"K_v": 6, "Lambda": 6, "Lambda_q": 7, "Gamma_inv": 20}
 
 
 @pytest.fixture(scope="module")
 def scenario() -> Scenario:
-    return paper_scenario()
+    return practical_scenario()
 
 
 def random_spd(rng: np.random.Generator, n: int, low: float, high: float) -> np.ndarray:

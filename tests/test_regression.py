@@ -53,12 +53,12 @@ def test_tolerance_detects_a_change() -> None:
     """A small change of the controller (Λ_q by 1 %) moves the run far beyond the
     tolerances: the comparison can fail."""
     from ffadapt.gains import Gains
-    from ffadapt.scenarios import paper_scenario
+    from ffadapt.scenarios import practical_scenario
     from ffadapt.simulation import simulate
 
-    name = "paper_continuous_adaptive"
+    name = "practical_continuous_adaptive"
     saved = load_run(path_of(name))
-    sc = paper_scenario()
+    sc = practical_scenario()
     g = sc.gains
     sc = sc.replace(gains=Gains(g.K_v, g.Lambda, 1.01 * g.Lambda_q, g.Gamma_inv, name="perturbed"))
     settings = {k: v for k, v in CASES[name].items() if k != "adapt"}
@@ -70,6 +70,6 @@ def test_tolerance_detects_a_change() -> None:
 def test_saved_sampled_runs_conserve_momentum() -> None:
     """Sampled mode at 1 kHz: total momentum stays zero (no external force) — linear
     [kg m/s] and angular [kg m^2/s] to 1e-9, round-off of ~300 kg x 1 m/s sums."""
-    for name in ("paper_sampled_adaptive", "paper_sampled_non_adaptive"):
+    for name in ("practical_sampled_adaptive", "practical_sampled_non_adaptive"):
         run = load_run(path_of(name))
         assert np.abs(run.momentum).max() <= 1e-9, (name, np.abs(run.momentum).max())
