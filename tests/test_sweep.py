@@ -312,6 +312,12 @@ def test_a_dying_worker_loses_nothing(config: S.SweepConfig, tmp_path: Path) -> 
     assert len(list((tmp_path / "parts").iterdir())) == 4
 
 
+def test_default_evaluator_keeps_its_fingerprint_name(config: S.SweepConfig) -> None:
+    # parts written when the sweep was one module name it so; they must still resume
+    assert S.run._qualified_name(S.simulate_draw) == "ffadapt.sweep.simulate_draw"
+    assert S.run._qualified_name(fake_evaluate) == f"{__name__}.fake_evaluate"
+
+
 def test_another_configuration_is_refused_unless_forced(
     config: S.SweepConfig, tmp_path: Path
 ) -> None:
@@ -353,7 +359,8 @@ def test_cli_bad_input_is_one_line_and_exit_2_before_any_work(
     extra: list[str],
     match: str,
 ) -> None:
-    monkeypatch.setattr(S, "SCHEDULER_TIMEOUT", 1.0)  # [s] port 9 (discard) refuses at once
+    # [s] port 9 (discard) refuses at once; the Dask backend reads the timeout when connecting
+    monkeypatch.setattr(S.backends, "SCHEDULER_TIMEOUT", 1.0)
     bad = write_toml(tmp_path, "[target]\nmas = 1.0\n")
     neg = tmp_path / "neg.toml"
     neg.write_text('[target]\nmass = { dist = "uniform", low = -1.0, high = 1.0 }\n')

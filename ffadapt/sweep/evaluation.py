@@ -1,0 +1,140 @@
+"""Evaluating a draw: the evaluator protocol, the default (the real simulation), table rows.
+
+:func:`evaluate_draw` runs in a worker process; it never raises for a run: an exception, an
+incomplete run or a non-finite error becomes a *diverged* row with its message.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from ..exceptions import ConfigError, FFAdaptError
+from .config import SweepConfig
+from .draws import Draw, draw_parameters, make_draw
+
+RUNS = ("adaptive", "non_adaptive")
+#: the simulation metrics recorded for every run (NaN where undefined); an evaluator's other
+#: metrics are appended after these
+METRIC_COLUMNS = (
+    "rms_position_error",  # [m]
+    "final_position_error",  # [m]
+    "rms_orientation_error",  # [rad]
+    "final_orientation_error",  # [rad]
+    "final_second_rms_position_error",  # [m]
+    "final_target_mass_error",  # [kg] estimate minus truth
+    "final_base_mass_error",  # [kg] estimate minus truth
+)
+#: tracking errors: a run with one of these infinite, or a position error NaN, diverged
+ERROR_METRICS = METRIC_COLUMNS[:5]
+STATUS_COLUMNS = ("diverged", "message", "wall_time")
+
+
+class Outcome(Protocol):
+    """What an evaluator returns (:class:`RunOutcome` or ``ffadapt.simulation`` results)."""
+
+    metrics: Mapping[str, float]
+    complete: bool
+    message: str
+
+
+@dataclass
+class RunOutcome:
+    """The result of one simulated run, as far as a sweep needs it."""
+
+    metrics: dict[str, float]
+    complete: bool = True
+    message: str = ""
+
+
+#: ``evaluate(draw, adapt, config) -> Outcome``; must be picklable (a module-level function)
+Evaluator = Callable[[Draw, bool, SweepConfig], Outcome]
+
+
+@functools.lru_cache(maxsize=4)
+def _scenario(name: str) -> Any:
+    from ..scenarios import get_scenario
+
+    return get_scenario(name)
+
+
+def simulate_draw(draw: Draw, adapt: bool, config: SweepConfig) -> RunOutcome:
+    """The default evaluator: the real simulation of ``config.scenario`` with the draw."""
+    from ..simulation import simulate
+
+    sc = _scenario(config.scenario)
+    a_true, a_nominal = draw_parameters(draw, sc.a_true, sc.a_nominal)
+    res = simulate(
+        sc.with_parameters(a_true=a_true, a_nominal=a_nominal),
+        adapt=adapt,
+        duration=config.duration,
+        progress=False,
+    )
+    return RunOutcome(dict(res.metrics), bool(res.complete), str(res.message))
+
+
+def check_evaluator(evaluate: Evaluator, config: SweepConfig) -> None:
+    """Fail before any work if the default evaluator cannot build the scenario."""
+    if evaluate is not simulate_draw:
+        return
+    from ..parameters import is_physical
+
+    try:
+        sc = _scenario(config.scenario)
+    except FFAdaptError as e:
+        raise ConfigError(f"sweep.scenario = {config.scenario!r}: {e}") from e
+    except (KeyError, ValueError) as e:
+        raise ConfigError(f"sweep.scenario = {config.scenario!r}: unknown scenario ({e})") from e
+    a_true, _ = draw_parameters(make_draw(config, 0), sc.a_true, sc.a_nominal)
+    for b, body in enumerate(("base", "target")):
+        if not is_physical(a_true[10 * b : 10 * b + 10]):
+            raise ConfigError(f"draw 0: the true {body} parameters are not physical")
+
+
+def evaluate_draw(draw: Draw, config: SweepConfig, evaluate: Evaluator) -> list[dict[str, Any]]:
+    """Both runs of a draw as table rows (runs in a worker). Never raises for a run: an
+    exception, an incomplete run or a non-finite error becomes a diverged row."""
+    return [_run_row(draw, adapt, config, evaluate) for adapt in (True, False)]
+
+
+def _run_row(draw: Draw, adapt: bool, config: SweepConfig, evaluate: Evaluator) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    try:
+        out = evaluate(draw, adapt, config)
+        metrics = {str(k): float(v) for k, v in out.metrics.items()}
+        complete, message = bool(out.complete), str(out.message)
+    except Exception as e:  # a failed run is data, not a reason to stop the sweep
+        metrics, complete, message = {}, False, f"{type(e).__name__}: {e}"
+    wall = time.perf_counter() - t0
+    diverged = not complete
+    bad = [k for k in ERROR_METRICS if k in metrics and _nonfinite(k, metrics[k])]
+    if bad and not diverged:
+        diverged = True
+        message = f"non-finite {', '.join(bad)}" + (f"; {message}" if message else "")
+    row: dict[str, Any] = {"draw": draw.index, "run": RUNS[0] if adapt else RUNS[1]}
+    row.update(draw.columns())
+    row.update({k: metrics.get(k, math.nan) for k in METRIC_COLUMNS})
+    row.update({k: v for k, v in sorted(metrics.items()) if k not in row})
+    row.update(diverged=diverged, message=message, wall_time=wall)
+    return row
+
+
+def _nonfinite(key: str, value: float) -> bool:
+    # NaN means "undefined" for most metrics (e.g. no final second in a short run); the
+    # whole-run position errors are always defined, so NaN there is a blown-up state
+    return math.isinf(value) or (math.isnan(value) and key in ERROR_METRICS[:2])
+
+
+def failed_rows(draw: Draw, message: str) -> list[dict[str, Any]]:
+    """Rows of a draw whose evaluation never returned (its worker died)."""
+    rows = []
+    for run in RUNS:
+        row: dict[str, Any] = {"draw": draw.index, "run": run, **draw.columns()}
+        row.update(dict.fromkeys(METRIC_COLUMNS, math.nan))
+        row.update(diverged=True, message=message, wall_time=math.nan)
+        rows.append(row)
+    return rows
