@@ -1,0 +1,113 @@
+"""What a replay shows: the runs found under a path, their URDF and its visual model."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import RunFileError, URDFError
+from ..runfile import RUN_FILE_NAME, Run, load_run
+
+#: the URDF a run directory holds (written by ``ffadapt simulate``)
+URDF_FILE_NAME = "robot.urdf"
+#: sub-directories of a comparison, shown in this order (others follow, sorted)
+COMPARISON_ORDER = ("adaptive", "non_adaptive")
+#: frames per second of replayed time chosen by the automatic stride
+DEFAULT_FPS = 30.0  # [1/s]
+
+
+@dataclass
+class ReplayRun:
+    """A run to replay: its name in the scene, its data and the URDF it was simulated with."""
+
+    name: str
+    run: Run
+    urdf: Path
+
+
+def find_runs(
+    path: str | os.PathLike[str], urdf: str | os.PathLike[str] | None = None
+) -> list[ReplayRun]:
+    """The runs under ``path``, with their URDF.
+
+    ``path`` may be a run file, a run directory (holding ``trajectory.npz``), or a
+    comparison directory whose sub-directories are run directories. The URDF is ``urdf`` if
+    given, else ``robot.urdf`` in the run directory or in its parent.
+
+    Raises:
+        RunFileError: ``path`` does not exist, holds no run, or a run file is invalid.
+        URDFError: no URDF found.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise RunFileError(path, "no such file or directory")
+    if path.is_file():
+        files = [path]
+    elif (path / RUN_FILE_NAME).is_file():
+        files = [path / RUN_FILE_NAME]
+    else:
+        subs = [p for p in path.iterdir() if (p / RUN_FILE_NAME).is_file()]
+        rank = {name: i for i, name in enumerate(COMPARISON_ORDER)}
+        subs.sort(key=lambda p: (rank.get(p.name, len(rank)), p.name))
+        files = [p / RUN_FILE_NAME for p in subs]
+        if not files:
+            raise RunFileError(
+                path, f"no {RUN_FILE_NAME} in it or in its sub-directories (not a run directory)"
+            )
+    runs = []
+    for f in files:
+        name = f.parent.resolve().name if f.name == RUN_FILE_NAME else f.stem
+        runs.append(ReplayRun(name, load_run(f), _find_urdf(f, urdf)))
+    return runs
+
+
+def _find_urdf(run_file: Path, urdf: str | os.PathLike[str] | None) -> Path:
+    if urdf is not None:
+        p = Path(urdf)
+        if not p.is_file():
+            raise URDFError(p, "no such file")
+        return p
+    for folder in (run_file.parent, run_file.parent.parent):
+        if (folder / URDF_FILE_NAME).is_file():
+            return folder / URDF_FILE_NAME
+    raise URDFError(
+        run_file.parent, f"no {URDF_FILE_NAME} here or in the parent folder; pass --urdf"
+    )
+
+
+def load_visual_model(
+    urdf: Path, joint_names: Sequence[str]
+) -> tuple[pin.Model, pin.GeometryModel]:
+    """Free-flyer model rooted at the URDF's root link and its visual geometry.
+
+    Raises:
+        URDFError: the URDF cannot be parsed, or its joints are not ``joint_names``.
+    """
+    try:
+        xml = urdf.read_text()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
+            visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
+    except (OSError, ValueError, RuntimeError) as e:
+        raise URDFError(urdf, f"cannot build the Pinocchio model: {e}") from e
+    names = list(model.names)[2:]  # universe, free flyer, then the joints in URDF order
+    if names != list(joint_names) or model.nq != 7 + len(names):
+        raise URDFError(
+            urdf, f"joints {names} do not match the run's joint_names {list(joint_names)}"
+        )
+    return model, visual
+
+
+def auto_stride(run: Run, fps: float = DEFAULT_FPS) -> int:
+    """Stride giving about ``fps`` frames per second of run time (at least 1)."""
+    if run.num_samples < 2:
+        return 1
+    dt = float(np.median(np.diff(run.t)))
+    return max(1, round(1.0 / (fps * dt)))
