@@ -17,6 +17,7 @@ from .plots import write_figures
 from .runfile import RUN_FILE_NAME, json_default, save_run
 from .scenarios import Scenario
 from .simulation import SimulationResult, resolve_settings, simulate
+from .validation import finite_or_null
 
 #: run labels and whether the controller adapts
 RUNS = {"adaptive": True, "non_adaptive": False}
@@ -125,7 +126,7 @@ def run_comparison(
         a = results["adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         b = results["non_adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         summary["improvement_final_second_rms_position"] = float(b / a) if a > 0 else None
-    text = json.dumps(_finite_or_null(summary), indent=2, default=json_default, allow_nan=False)
+    text = json.dumps(finite_or_null(summary), indent=2, default=json_default, allow_nan=False)
     (out / "summary.json").write_text(text, encoding="utf-8")
     write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
     failed = [(k, r) for k, r in results.items() if not r.complete]
@@ -138,14 +139,3 @@ def run_comparison(
             r,
         )
     return results
-
-
-def _finite_or_null(x: Any) -> Any:
-    """NaN and ±inf (undefined figures) as JSON null, so that any JSON reader takes the file."""
-    if isinstance(x, dict):
-        return {k: _finite_or_null(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite_or_null(v) for v in x]
-    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
-        return None
-    return x

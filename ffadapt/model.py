@@ -25,6 +25,7 @@ import yourdfpy
 
 from . import urdf as U
 from .exceptions import ModelError, StateError, URDFError
+from .validation import check_vector
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
@@ -216,11 +217,11 @@ class FreeFloatingRobot:
             (LOCAL, end-effector frame) and φ̇' (``None`` if ``v_base`` is ``None``).
         """
         m, d = self.base_model, self.base_data
-        q = _check_vec(q_base, m.nq, "q_base")
+        q = check_vector(q_base, m.nq, "q_base")
         if v_base is None:
             pin.forwardKinematics(m, d, q)
         else:
-            v = _check_vec(v_base, m.nv, "v_base")
+            v = check_vector(v_base, m.nv, "v_base")
             pin.forwardKinematics(m, d, q, v)
         M_ee = pin.updateFramePlacement(m, d, self._fid_ee_b)
         q_inv = np.concatenate([pin.SE3ToXYZQUAT(M_ee), self.phi_to_inverted(q[7:])])
@@ -234,11 +235,11 @@ class FreeFloatingRobot:
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Inverted-chain state -> base-rooted state (the inverse of :meth:`to_inverted`)."""
         m, d = self.inverted_model, self.inverted_data
-        q = _check_vec(q_inv, m.nq, "q_inv")
+        q = check_vector(q_inv, m.nq, "q_inv")
         if v_inv is None:
             pin.forwardKinematics(m, d, q)
         else:
-            v = _check_vec(v_inv, m.nv, "v_inv")
+            v = check_vector(v_inv, m.nv, "v_inv")
             pin.forwardKinematics(m, d, q, v)
         off = self.link_offsets[self.base_link]
         M_base = pin.updateFramePlacement(m, d, self._fid_base_i) * off
@@ -263,7 +264,9 @@ class FreeFloatingRobot:
         if ee_twist is None:
             return q, None
         dphi = np.zeros(self.n) if dphi is None else self._check_n(dphi, "dphi")
-        return q, np.concatenate([_check_vec(ee_twist, 6, "ee_twist"), self.phi_to_inverted(dphi)])
+        return q, np.concatenate(
+            [check_vector(ee_twist, 6, "ee_twist"), self.phi_to_inverted(dphi)]
+        )
 
     def random_state(
         self, rng: np.random.Generator, velocity_scale: float = 1.0
@@ -279,7 +282,7 @@ class FreeFloatingRobot:
         return q, v
 
     def _check_n(self, x: np.ndarray, name: str) -> np.ndarray:
-        return _check_vec(x, self.n, name)
+        return check_vector(x, self.n, name)
 
     def summary(self, phi0: np.ndarray | None = None) -> str:
         """A printable summary: bodies, masses, joints, and cond(H) at ``phi0``."""
@@ -316,17 +319,13 @@ class FreeFloatingRobot:
         return "\n".join(lines)
 
 
-def _check_vec(x: np.ndarray, size: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (size,):
-        raise StateError(name, f"shape {a.shape} but expected ({size},)")
-    if not np.all(np.isfinite(a)):
-        raise StateError(name, "non-finite entry")
-    return a
+#: the former name of :func:`ffadapt.validation.check_vector`, still imported by
+#: :mod:`ffadapt.dynamics`
+_check_vec = check_vector
 
 
 def _check_pose(pose: np.ndarray, name: str, tol: float = 1e-6) -> np.ndarray:
-    p = _check_vec(pose, 7, name)
+    p = check_vector(pose, 7, name)
     nq = np.linalg.norm(p[3:])
     if abs(nq - 1.0) > tol:
         raise StateError(name, f"quaternion (x y z w) has norm {nq:.6g}, expected 1")

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 from ..exceptions import ConfigError
+from ..validation import finite_or_null
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -57,19 +57,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         path = Path(args.json)
         try:
-            path.write_text(json.dumps(_finite_or_null(results), indent=2, allow_nan=False) + "\n")
+            path.write_text(json.dumps(finite_or_null(results), indent=2, allow_nan=False) + "\n")
         except OSError as e:
             raise ConfigError(f"cannot write {path}: {e}") from e
         print(f"wrote {path}")
     return 0
-
-
-def _finite_or_null(x: object) -> object:
-    """NaN and infinities (e.g. an exponent fitted to fewer than two arms) as JSON null."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite_or_null(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite_or_null(v) for v in x]
-    return x

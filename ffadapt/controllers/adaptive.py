@@ -45,7 +45,11 @@ READINGS = ("exact", "printed")
 
 
 def _check(x: np.ndarray, size: int, name: str) -> tuple[np.ndarray, list[float]]:
-    """``x`` as a float array of shape ``(size,)`` with finite entries, and as a list."""
+    """``x`` as a float array of shape ``(size,)`` with finite entries, and as a list.
+
+    :func:`ffadapt.validation.check_vector` with the same errors, kept apart because it is
+    on the controller's hot path: it also returns the list, and is about five times faster.
+    """
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):
         raise StateError(name, f"shape {a.shape} but expected ({size},)")

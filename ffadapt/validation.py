@@ -1,0 +1,53 @@
+"""Checks and conversions shared where data enters or leaves the package.
+
+* :func:`check_vector`: a state, reference or parameter vector as a float array of the
+  expected size with finite entries, else :class:`~ffadapt.exceptions.StateError` naming it.
+* :func:`finite_or_null`: figures made ready for strict JSON (NaN and ±inf as ``null``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .exceptions import StateError
+
+
+def check_vector(x: Any, size: int, name: str) -> np.ndarray:
+    """``x`` as a float array of shape ``(size,)`` with finite entries.
+
+    Args:
+        x: array-like of ``size`` numbers.
+        size: the expected length.
+        name: the argument's name, for the error.
+
+    Raises:
+        StateError: ``x`` has another shape, or a NaN or infinite entry.
+    """
+    a = np.asarray(x, dtype=float)
+    if a.shape != (size,):
+        raise StateError(name, f"shape {a.shape} but expected ({size},)")
+    if not np.all(np.isfinite(a)):
+        raise StateError(name, "non-finite entry")
+    return a
+
+
+def finite_or_null(x: Any) -> Any:
+    """``x`` ready for ``json.dumps(..., allow_nan=False)``: NaN and ±inf (undefined
+    figures, e.g. an error over an empty final second) as ``None`` (JSON ``null``), so that
+    any JSON reader takes the file.
+
+    Recurses into dicts, lists and tuples (a tuple becomes a list); numpy scalars become
+    the Python numbers they hold. Anything else is returned as it is.
+    """
+    if isinstance(x, dict):
+        return {k: finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite_or_null(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
