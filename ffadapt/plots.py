@@ -2,7 +2,8 @@
 
 Each function takes runs by label (``{"adaptive": run, "non_adaptive": run}``, values are
 :class:`~ffadapt.runfile.Run` objects or mappings of their arrays) and returns a matplotlib
-``Figure``; :func:`write_figures` saves all three.
+``Figure`` (built directly, without pyplot, so that importing this module leaves the
+process's matplotlib backend alone); :func:`write_figures` saves all three.
 """
 
 from __future__ import annotations
@@ -11,12 +12,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only; no display needed
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
 
 from .metrics import orientation_error_angle, position_error
 
@@ -36,9 +33,9 @@ def _style(label: str) -> dict[str, Any]:
     return dict(STYLE.get(label, {"label": label}))
 
 
-def fig4_trajectory(runs: Mapping[str, Any]) -> plt.Figure:
+def fig4_trajectory(runs: Mapping[str, Any]) -> Figure:
     """3-D end-effector paths: desired, adaptive, non-adaptive (paper Fig. 4)."""
-    fig = plt.figure(figsize=(6.4, 5.6))
+    fig = Figure(figsize=(6.4, 5.6))
     ax = fig.add_subplot(projection="3d")
     first = _arrays(next(iter(runs.values())))
     d = first["ee_pose_des"][:, :3]
@@ -59,9 +56,10 @@ def fig4_trajectory(runs: Mapping[str, Any]) -> plt.Figure:
     return fig
 
 
-def fig5_error(runs: Mapping[str, Any]) -> plt.Figure:
+def fig5_error(runs: Mapping[str, Any]) -> Figure:
     """Position and orientation error norms against time (paper Fig. 5)."""
-    fig, (ax_p, ax_o) = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
+    fig = Figure(figsize=(6.4, 5.0))
+    ax_p, ax_o = fig.subplots(2, 1, sharex=True)
     for label, run in runs.items():
         a = _arrays(run)
         ax_p.plot(a["t"], 1e3 * position_error(a), **_style(label))
@@ -79,7 +77,7 @@ def fig5_error(runs: Mapping[str, Any]) -> plt.Figure:
     return fig
 
 
-def fig6_parameters(runs: Mapping[str, Any]) -> plt.Figure:
+def fig6_parameters(runs: Mapping[str, Any]) -> Figure:
     """Mass and principal-axis inertias of base and target: estimates against truth
     (paper Fig. 6). Inertias are about the link frame origin (the geometric centre), the
     linear parameters the controller adapts."""
@@ -89,7 +87,8 @@ def fig6_parameters(runs: Mapping[str, Any]) -> plt.Figure:
         ("$I_{yy}$ [kg m$^2$]", 6),
         ("$I_{zz}$ [kg m$^2$]", 9),
     )
-    fig, axes = plt.subplots(2, 4, figsize=(11.0, 4.8), sharex=True)
+    fig = Figure(figsize=(11.0, 4.8))
+    axes = fig.subplots(2, 4, sharex=True)
     for row, body in enumerate(("base", "target")):
         for col, (name, k) in enumerate(cols):
             ax = axes[row, col]
@@ -126,6 +125,5 @@ def write_figures(
         fig = make(runs)
         path = Path(out_dir) / f"{name}.{fmt}"
         fig.savefig(path, dpi=dpi)
-        plt.close(fig)
         out.append(path)
     return out
