@@ -665,7 +665,7 @@ def test_live_server_in_headless_chromium(browser: Any, comparison: Path) -> Non
         first = _screenshot(browser)
         # the server pushes frames from Python; on a loaded machine it skips frames, so
         # wait (up to 10 s) for the picture to change rather than a fixed second
-        for waited in range(1, 11):
+        for waited in range(1, 11):  # noqa: B007 - the assertion below reports it
             time.sleep(1.0)
             second = _screenshot(browser)
             moved = (np.abs(second.astype(int) - first.astype(int)).sum(axis=2) > 30).mean()
