@@ -36,7 +36,7 @@ def fake_evaluate(draw: S.Draw, adapt: bool, config: S.SweepConfig) -> S.RunOutc
         "final_orientation_error": 0.1 * e,
         "final_second_rms_position_error": e,
         "final_target_mass_error": (-0.1 if adapt else -1.0) * draw.target_mass,
-        "final_base_mass_error": -168.0 * (1 - draw.base_scale),
+        "final_base_mass_error": -168.0 * (1 - draw.base_true_ratio),
     }
     return S.RunOutcome(metrics)
 
@@ -45,7 +45,9 @@ def failing_evaluate(draw: S.Draw, adapt: bool, config: S.SweepConfig) -> S.RunO
     """Draw 1 diverges (adaptive), draw 2 raises (non-adaptive), draw 3 gives an infinite
     error (adaptive) and draw 4 a NaN position error reported as complete (non-adaptive)."""
     if draw.index == 1 and adapt:
-        return S.RunOutcome({"rms_position_error": 3.0}, False, "non-finite state at t = 0.1 s")
+        return S.RunOutcome(
+            {"rms_position_error": 3.0}, False, "non-finite state at t = 0.1 s", "non_finite"
+        )
     if draw.index == 2 and not adapt:
         raise RuntimeError("solver blew up")
     out = fake_evaluate(draw, adapt, config)
@@ -112,7 +114,7 @@ def test_default_config_is_centred_on_the_paper(config: S.SweepConfig) -> None:
     np.testing.assert_allclose(
         [centre(b.com_x), centre(b.com_y), centre(b.com_z)], paper.BASE_COM_DEVIATION, atol=1e-15
     )
-    assert centre(b.scale) == pytest.approx(0.8)  # §IV: planned base 0.8 x true
+    assert centre(b.true_ratio) == pytest.approx(0.8)  # §IV: true base 0.8 x planned
     assert config.success_threshold == 0.02
 
 
@@ -120,7 +122,8 @@ def test_config_round_trips_through_toml(tmp_path: Path) -> None:
     path = write_toml(
         tmp_path,
         '[target]\nmass = { dist = "normal", mean = 140.0, std = 20.0 }\nIxx = 18.0\n'
-        'random_rotation = true\n[base]\nscale = { dist = "loguniform", low = 0.5, high = 1.0 }\n',
+        "random_rotation = true\n[base]\n"
+        'true_ratio = { dist = "loguniform", low = 0.5, high = 1.0 }\n',
     )
     c = S.load_config(path, seed=7, duration=1.5)
     assert (c.seed, c.duration, c.target.random_rotation) == (7, 1.5, True)
@@ -147,7 +150,7 @@ def test_config_round_trips_through_toml(tmp_path: Path) -> None:
             "high = 160.0 }\n",
             "falls",
         ),
-        ("[base]\nscale = 0.0\n", "planned base of non-positive mass"),
+        ("[base]\ntrue_ratio = 0.0\n", "true base of non-positive mass"),
         ("[sweep]\nduration = -1.0\n", "duration"),
         ("[sweep]\nseed = -3\n", "seed"),
         ('[target]\nrandom_rotation = "yes"\n', "true or false"),
@@ -193,7 +196,8 @@ def test_draws_are_rigid_bodies(tmp_path: Path) -> None:
         np.testing.assert_allclose(np.linalg.eigvalsh(I_c), np.sort(moments), rtol=1e-12)
         true, nominal = S.draw_parameters(draw, a_true, a_true)
         assert is_physical(true[:10]) and is_physical(true[10:])
-        assert nominal[0] == pytest.approx(draw.base_scale * 168.0)
+        assert true[0] == pytest.approx(draw.base_true_ratio * 168.0)
+        np.testing.assert_array_equal(nominal, a_true)  # the planned model is not drawn
         np.testing.assert_allclose(nominal[1:4], 0.0)  # planned CoM at the geometric centre
         np.testing.assert_allclose(true[1:4] / true[0], draw.base_com, rtol=1e-12)
 
@@ -214,7 +218,7 @@ def test_sweep_writes_table_csv_plots(reference: S.SweepResult) -> None:
     assert table.column("draw").to_pylist() == [i // 2 for i in range(2 * N)]
     assert table.column("run").to_pylist() == list(S.RUNS) * N
     assert table.column_names[:2] == ["draw", "run"]
-    assert table.column_names[-3:] == list(S.STATUS_COLUMNS)
+    assert table.column_names[-4:] == list(S.STATUS_COLUMNS)
     assert set(S.DRAW_COLUMNS) | set(S.METRIC_COLUMNS) <= set(table.column_names)
     assert_same_table(table, S.read_table(out / "sweep.parquet"))
     assert (out / "sweep.csv").read_text().startswith('"draw","run"')
@@ -299,6 +303,17 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(
     assert not rows[2, "adaptive"]["diverged"]  # the other run of the draw is unaffected
     assert "4 diverged (2 adaptive, 2 non-adaptive)" in res.summary
     assert S.success(res.table, 0.02).sum() == N - 2  # the adaptive runs that did not diverge
+    # causes: the run's own category, an evaluator that raised, non-finite errors
+    assert rows[1, "adaptive"]["stop_reason"] == "non_finite"
+    assert rows[2, "non_adaptive"]["stop_reason"] == "evaluation_error"
+    assert rows[3, "adaptive"]["stop_reason"] == rows[4, "non_adaptive"]["stop_reason"]
+    assert rows[3, "adaptive"]["stop_reason"] == "non_finite"
+    assert all(r["stop_reason"] == "" for k, r in rows.items() if k not in bad)
+    assert S.stop_reason_counts(res.table) == {
+        "non_finite": {"adaptive": 2, "non_adaptive": 1},
+        "evaluation_error": {"adaptive": 0, "non_adaptive": 1},
+    }
+    assert "by cause: non_finite 3, evaluation_error 1" in res.summary
 
 
 def test_a_dying_worker_loses_nothing(config: S.SweepConfig, tmp_path: Path) -> None:
@@ -309,6 +324,7 @@ def test_a_dying_worker_loses_nothing(config: S.SweepConfig, tmp_path: Path) -> 
     assert diverged == [False, False, False, False, True, True, False, False]
     message = res.table.column("message").to_pylist()[4]
     assert "died" in message and "gave up after 2 attempts" in message
+    assert res.table.column("stop_reason").to_pylist()[4] == "worker_lost"
     assert len(list((tmp_path / "parts").iterdir())) == 4
 
 
@@ -389,15 +405,15 @@ def test_cli_real_simulation_draw_pair(tmp_path: Path, capsys: pytest.CaptureFix
     assert [r["run"] for r in rows] == list(S.RUNS)
     draw = S.make_draw(S.load_config(seed=3), 0)
     for r in rows:
-        assert r["target_mass"] == draw.target_mass and r["base_scale"] == draw.base_scale
+        assert r["target_mass"] == draw.target_mass and r["base_true_ratio"] == draw.base_true_ratio
         assert math.isfinite(r["rms_position_error"]) and r["wall_time"] > 0
         assert r["diverged"] == (r["message"] != ""), r["message"]
         if not r["diverged"]:
             assert r["duration"] == pytest.approx(0.2)  # [s] recorded span
             assert r["final_position_error"] < 0.05  # [m] 0.2 s from rest on the circle
-    # without adaptation the estimate stays the planned model: target zero, base scaled
+    # without adaptation the estimate stays the planned model: target zero, base of Table III
     non = rows[1]
     rel = 1e-12  # round-off of the parameter conversions
     assert non["final_target_mass_error"] == pytest.approx(-draw.target_mass, rel=rel)
-    expected = -(1 - draw.base_scale) * paper.TRUE_BASE_RATIO * paper.BASE_MASS  # true base
+    expected = (1 - draw.base_true_ratio) * paper.BASE_MASS  # planned 168 kg minus the true base
     assert non["final_base_mass_error"] == pytest.approx(expected, rel=rel)

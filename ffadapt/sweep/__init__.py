@@ -76,7 +76,7 @@ from .evaluation import (
     failed_rows,
     simulate_draw,
 )
-from .report import plot_sweep, success, summary_line
+from .report import plot_sweep, stop_reason_counts, success, summary_line
 from .run import MAX_ATTEMPTS, SweepResult, run_sweep
 from .storage import SweepDirectory, read_table, rows_to_table
 
@@ -123,6 +123,7 @@ __all__ = [
     "rows_to_table",
     "run_sweep",
     "simulate_draw",
+    "stop_reason_counts",
     "success",
     "summary_line",
 ]

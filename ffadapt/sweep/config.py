@@ -36,7 +36,7 @@ MAX_REDRAWS = 10_000
 MIN_ACCEPTANCE = 0.01
 #: the distributions of a draw, as keys of the TOML sections [target] and [base]
 TARGET_KEYS = ("mass", "Ixx", "Iyy", "Izz", "com_x", "com_y", "com_z")
-BASE_KEYS = ("scale", "com_x", "com_y", "com_z")
+BASE_KEYS = ("true_ratio", "com_x", "com_y", "com_z")
 
 
 @dataclass(frozen=True)
@@ -164,10 +164,11 @@ class TargetDistribution:
 
 @dataclass(frozen=True)
 class BaseDistribution:
-    """The base error: ``scale`` = planned / true base mass and inertia; the true base CoM
-    offset from the geometric centre in the base link frame [m] (planned: the centre)."""
+    """The base error: ``true_ratio`` = true / planned base mass and inertia (§IV: the real
+    base is 0.8 times the planned one); the true base CoM offset from the geometric centre
+    in the base link frame [m] (planned: the centre)."""
 
-    scale: Distribution
+    true_ratio: Distribution
     com_x: Distribution
     com_y: Distribution
     com_z: Distribution
@@ -315,7 +316,7 @@ def _check_physical(target: TargetDistribution, base: BaseDistribution) -> None:
         ("target.Ixx", target.Ixx, pd),
         ("target.Iyy", target.Iyy, pd),
         ("target.Izz", target.Izz, pd),
-        ("base.scale", base.scale, "a planned base of non-positive mass"),
+        ("base.true_ratio", base.true_ratio, "a true base of non-positive mass"),
     ):
         if not d.low > 0:
             raise ConfigError(f"{key}: range [{d.low}, {d.high}] allows {what}")

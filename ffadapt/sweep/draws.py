@@ -14,7 +14,8 @@ from ..exceptions import ConfigError
 from .config import MAX_REDRAWS, SweepConfig, _triangle
 
 #: the drawn parameters, one column each (physical form: mass [kg], principal moments
-#: [kg m^2], principal-axes quaternion x y z w, CoM offsets [m]; base_scale = planned / true)
+#: [kg m^2], principal-axes quaternion x y z w, CoM offsets [m]; base_true_ratio = true /
+#: planned base mass and inertia)
 DRAW_COLUMNS = (
     "target_mass",
     "target_Ixx",
@@ -27,7 +28,7 @@ DRAW_COLUMNS = (
     "target_com_x",
     "target_com_y",
     "target_com_z",
-    "base_scale",
+    "base_true_ratio",
     "base_com_x",
     "base_com_y",
     "base_com_z",
@@ -44,7 +45,7 @@ class Draw:
         target_inertia: principal moments about the CoM [kg m^2] (3,).
         target_rotation: quaternion x y z w of the principal axes in the target link frame.
         target_com: CoM offset from the geometric centre, target link frame [m] (3,).
-        base_scale: planned / true base mass and inertia.
+        base_true_ratio: true / planned base mass and inertia (§IV: 0.8).
         base_com: true base CoM offset from the geometric centre, base link frame [m] (3,).
     """
 
@@ -53,7 +54,7 @@ class Draw:
     target_inertia: tuple[float, float, float]
     target_rotation: tuple[float, float, float, float]
     target_com: tuple[float, float, float]
-    base_scale: float
+    base_true_ratio: float
     base_com: tuple[float, float, float]
 
     def columns(self) -> dict[str, float]:
@@ -63,7 +64,7 @@ class Draw:
             *self.target_inertia,
             *self.target_rotation,
             *self.target_com,
-            self.base_scale,
+            self.base_true_ratio,
             *self.base_com,
         )
         return dict(zip(DRAW_COLUMNS, values, strict=True))
@@ -97,10 +98,10 @@ def make_draw(config: SweepConfig, index: int) -> Draw:
     else:
         q = np.array([0.0, 0.0, 0.0, 1.0])
     target_com = (t.com_x.sample(rng), t.com_y.sample(rng), t.com_z.sample(rng))
-    scale = b.scale.sample(rng)
+    ratio = b.true_ratio.sample(rng)
     base_com = (b.com_x.sample(rng), b.com_y.sample(rng), b.com_z.sample(rng))
     return Draw(
-        index, mass, tuple(moments.tolist()), tuple(q.tolist()), target_com, scale, base_com
+        index, mass, tuple(moments.tolist()), tuple(q.tolist()), target_com, ratio, base_com
     )
 
 
@@ -120,25 +121,20 @@ def draw_parameters(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The scenario's parameter vectors (20,) = [base, target] with the draw applied.
 
-    True: the scenario's base mass and inertia about its CoM, with the CoM moved to the
-    drawn offset; the drawn target. Planned: base mass and inertia ``base_scale`` × true with
-    the CoM at the geometric centre (the paper's planned model); the scenario's planned
-    target (zero in the paper).
+    Planned: the scenario's (the paper's: base of Table III, CoM at the geometric centre,
+    target zero). True: the planned base's mass and inertia about its CoM times
+    ``base_true_ratio`` (§IV: 0.8), with its CoM at the drawn offset; the drawn target.
+    ``a_true`` is not used (kept for a uniform signature with evaluators of other kinds).
     """
     from ..parameters import dynamic_to_physical, physical_to_dynamic
 
-    m_b, _, I_b = dynamic_to_physical(np.asarray(a_true)[:10])
+    nominal = np.asarray(a_nominal, dtype=float).copy()
+    m_b, _, I_b = dynamic_to_physical(nominal[:10])
+    r = draw.base_true_ratio
     true = np.concatenate(
         [
-            physical_to_dynamic(m_b, draw.base_com, I_b),
+            physical_to_dynamic(r * m_b, draw.base_com, r * I_b),
             physical_to_dynamic(draw.target_mass, draw.target_com, draw.target_inertia_matrix()),
-        ]
-    )
-    s = draw.base_scale
-    nominal = np.concatenate(
-        [
-            physical_to_dynamic(s * m_b, np.zeros(3), s * I_b),
-            np.asarray(a_nominal, dtype=float)[10:],
         ]
     )
     return true, nominal

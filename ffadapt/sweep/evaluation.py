@@ -31,7 +31,12 @@ METRIC_COLUMNS = (
 )
 #: tracking errors: a run with one of these infinite, or a position error NaN, diverged
 ERROR_METRICS = METRIC_COLUMNS[:5]
-STATUS_COLUMNS = ("diverged", "message", "wall_time")
+STATUS_COLUMNS = ("diverged", "stop_reason", "message", "wall_time")
+#: ``stop_reason`` of a diverged row that is not a simulation's own category
+#: (:data:`ffadapt.runfile.STOP_REASONS`): the evaluator raised; the run finished with a
+#: non-finite tracking error; the worker process evaluating it died; an evaluator's
+#: incomplete outcome named no category
+SWEEP_STOP_REASONS = ("evaluation_error", "non_finite", "worker_lost", "unspecified")
 
 
 class Outcome(Protocol):
@@ -40,6 +45,8 @@ class Outcome(Protocol):
     metrics: Mapping[str, float]
     complete: bool
     message: str
+    # optional: the category of an incomplete run (ffadapt.runfile.STOP_REASONS)
+    # stop_reason: str
 
 
 @dataclass
@@ -49,6 +56,7 @@ class RunOutcome:
     metrics: dict[str, float]
     complete: bool = True
     message: str = ""
+    stop_reason: str = ""
 
 
 #: ``evaluate(draw, adapt, config) -> Outcome``; must be picklable (a module-level function)
@@ -74,7 +82,7 @@ def simulate_draw(draw: Draw, adapt: bool, config: SweepConfig) -> RunOutcome:
         duration=config.duration,
         progress=False,
     )
-    return RunOutcome(dict(res.metrics), bool(res.complete), str(res.message))
+    return RunOutcome(dict(res.metrics), bool(res.complete), str(res.message), str(res.stop_reason))
 
 
 def check_evaluator(evaluate: Evaluator, config: SweepConfig) -> None:
@@ -107,19 +115,21 @@ def _run_row(draw: Draw, adapt: bool, config: SweepConfig, evaluate: Evaluator) 
         out = evaluate(draw, adapt, config)
         metrics = {str(k): float(v) for k, v in out.metrics.items()}
         complete, message = bool(out.complete), str(out.message)
+        reason = "" if complete else str(getattr(out, "stop_reason", "") or "unspecified")
     except Exception as e:  # a failed run is data, not a reason to stop the sweep
         metrics, complete, message = {}, False, f"{type(e).__name__}: {e}"
+        reason = "evaluation_error"
     wall = time.perf_counter() - t0
     diverged = not complete
     bad = [k for k in ERROR_METRICS if k in metrics and _nonfinite(k, metrics[k])]
     if bad and not diverged:
-        diverged = True
+        diverged, reason = True, "non_finite"
         message = f"non-finite {', '.join(bad)}" + (f"; {message}" if message else "")
     row: dict[str, Any] = {"draw": draw.index, "run": RUNS[0] if adapt else RUNS[1]}
     row.update(draw.columns())
     row.update({k: metrics.get(k, math.nan) for k in METRIC_COLUMNS})
     row.update({k: v for k, v in sorted(metrics.items()) if k not in row})
-    row.update(diverged=diverged, message=message, wall_time=wall)
+    row.update(diverged=diverged, stop_reason=reason, message=message, wall_time=wall)
     return row
 
 
@@ -135,6 +145,6 @@ def failed_rows(draw: Draw, message: str) -> list[dict[str, Any]]:
     for run in RUNS:
         row: dict[str, Any] = {"draw": draw.index, "run": run, **draw.columns()}
         row.update(dict.fromkeys(METRIC_COLUMNS, math.nan))
-        row.update(diverged=True, message=message, wall_time=math.nan)
+        row.update(diverged=True, stop_reason="worker_lost", message=message, wall_time=math.nan)
         rows.append(row)
     return rows

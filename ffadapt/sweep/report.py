@@ -40,7 +40,30 @@ def summary_line(table: Any, threshold: float) -> str:
         f"{n} draws: {', '.join(parts)} (final-second RMS error < {_mm(threshold)}); median "
         f"final-second RMS error {medians[0]} (adaptive) vs {medians[1]} (non-adaptive); "
         f"{sum(n_div)} diverged ({n_div[0]} adaptive, {n_div[1]} non-adaptive)"
+        + _by_cause(table, div)
     )
+
+
+def stop_reason_counts(table: Any) -> dict[str, dict[str, int]]:
+    """Diverged runs per cause (``stop_reason``) and run label, most frequent cause first."""
+    run = np.asarray(table.column("run").to_pylist())
+    div = table.column("diverged").to_numpy(zero_copy_only=False)
+    names = table.column_names
+    reasons = np.asarray(
+        table.column("stop_reason").to_pylist() if "stop_reason" in names else [""] * len(run)
+    )
+    counts: dict[str, dict[str, int]] = {}
+    for reason in np.unique(reasons[div]):
+        counts[str(reason) or "unknown"] = {r: int((div & (reasons == reason) & (run == r)).sum())
+                                            for r in RUNS}  # fmt: skip
+    return dict(sorted(counts.items(), key=lambda kv: -sum(kv[1].values())))
+
+
+def _by_cause(table: Any, div: np.ndarray) -> str:
+    if not div.any():
+        return ""
+    causes = ", ".join(f"{k} {sum(v.values())}" for k, v in stop_reason_counts(table).items())
+    return f"; by cause: {causes}"
 
 
 def _mm(x: float) -> str:

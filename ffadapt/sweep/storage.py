@@ -153,6 +153,7 @@ def rows_to_table(rows: list[dict[str, Any]], config: SweepConfig | None = None)
     for k in floats:
         arrays[k] = pa.array([float(r.get(k, math.nan)) for r in rows], pa.float64())
     arrays["diverged"] = pa.array([bool(r["diverged"]) for r in rows], pa.bool_())
+    arrays["stop_reason"] = pa.array([str(r.get("stop_reason", "")) for r in rows], pa.string())
     arrays["message"] = pa.array([str(r["message"]) for r in rows], pa.string())
     arrays["wall_time"] = pa.array([float(r["wall_time"]) for r in rows], pa.float64())
     table = pa.table(arrays)
