@@ -24,6 +24,7 @@ import pinocchio as pin
 import yourdfpy
 
 from . import urdf as U
+from ._capture import native_stderr
 from .exceptions import ModelError, StateError, URDFError
 from .validation import check_vector
 
@@ -33,12 +34,17 @@ def _se3(T: np.ndarray) -> pin.SE3:
 
 
 def _pin_model(xml: str, name: str) -> pin.Model:
+    """Pinocchio's free-flyer model of a URDF string; urdfdom's own messages on stderr are
+    captured and folded into the one-line error."""
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), native_stderr() as chatter:
             warnings.simplefilter("ignore")
             model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
     except Exception as e:  # Pinocchio raises ValueError/RuntimeError on parse problems
-        raise URDFError(name, f"Pinocchio could not build the model: {e}") from e
+        detail = chatter.first_line()
+        detail = f" ({detail.removeprefix('Error:').strip()})" if detail else ""
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise URDFError(name, f"Pinocchio could not build the model: {first}{detail}") from e
     model.gravity = pin.Motion.Zero()  # in orbit: no gravity (the parser's default is -9.81 z)
     return model
 
@@ -79,6 +85,16 @@ class FreeFloatingRobot:
         source: str = "<urdf>",
     ) -> None:
         self.source = source
+        if not isinstance(urdf, yourdfpy.URDF):
+            raise URDFError(source, f"expected a yourdfpy.URDF, got {type(urdf).__name__}")
+        for arg, value in (
+            ("ee_link", ee_link),
+            ("base_link", base_link),
+            ("target_link", target_link),
+        ):
+            if value is not None and not isinstance(value, str):
+                raise URDFError(source, f"{arg} must be a link name, got {value!r}")
+        U.validate_structure(urdf, source)
         U.validate_inertials(urdf, source)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

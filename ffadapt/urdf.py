@@ -29,6 +29,13 @@ MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
 #: stand-in limit written for joints that have none (Pinocchio's parser requires one) [rad]
 UNLIMITED = 1.0e4
 
+#: the largest URDF accepted: file size [bytes], links, movable joints. A Pinocchio model's
+#: Data holds tensors of nv^3 entries (nv = 6 + joints): 100 joints is ~10 MB each, 1000
+#: joints tens of GB; a serial arm has a handful.
+MAX_URDF_BYTES = 20_000_000
+MAX_LINKS = 1000
+MAX_MOVABLE_JOINTS = 100
+
 
 class UnlimitedJointWarning(UserWarning):
     """A revolute or prismatic joint had no ``<limit>``: it is treated as unlimited."""
@@ -58,14 +65,28 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
     Raises:
         URDFError: missing file or malformed XML, naming the file.
     """
+    if not isinstance(source, (str, Path)):
+        raise URDFError(
+            repr(source), f"expected a path or an XML string, got {type(source).__name__}"
+        )
     name = "<string>" if is_string else str(source)
     if not is_string:
         path = Path(source)
         if not path.is_file():
-            raise URDFError(name, "file not found")
-        data = path.read_bytes()
+            raise URDFError(name, "file not found" if not path.exists() else "not a file")
+        size = path.stat().st_size
+        if size > MAX_URDF_BYTES:
+            raise URDFError(name, f"{size} bytes; URDFs of more than {MAX_URDF_BYTES} are refused")
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise URDFError(name, f"cannot be read: {e.strerror or e}") from e
     else:
         data = str(source).encode()
+        if len(data) > MAX_URDF_BYTES:
+            raise URDFError(
+                name, f"{len(data)} bytes; URDFs of more than {MAX_URDF_BYTES} are refused"
+            )
     # Parse strictly first: on a syntax error yourdfpy logs to stderr and retries with a
     # recovering parser, which fails on a misleading message or loads a truncated file.
     try:
@@ -82,6 +103,124 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
     if not urdf.robot.links:
         raise URDFError(name, "no <link> found")
     return urdf
+
+
+def validate_structure(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
+    """Check that a URDF is one tree of bounded size with usable joints and shapes, before
+    any graph search or Pinocchio sees it (both assume a tree; Pinocchio's memory grows with
+    the cube of the number of joints).
+
+    Checks: at most :data:`MAX_LINKS` links and :data:`MAX_MOVABLE_JOINTS` movable joints;
+    unique link and joint names; every joint's parent and child exist; no link has two
+    parent joints; every link is reached from the one root (no cycle, nothing detached);
+    joint origins finite; movable joints' axes finite and non-zero (normalised in place);
+    limits with ``lower <= upper``, effort and velocity ``>= 0``, all finite; box, cylinder
+    and sphere dimensions positive and finite.
+
+    Raises:
+        URDFError: naming the file and the first element that is wrong.
+    """
+    robot = urdf.robot
+    links = [link.name for link in robot.links]
+    movable = [j for j in robot.joints if j.type in MOVABLE_TYPES]
+    if len(links) > MAX_LINKS:
+        raise URDFError(name, f"{len(links)} links; at most {MAX_LINKS} are handled")
+    if len(movable) > MAX_MOVABLE_JOINTS:
+        raise URDFError(
+            name, f"{len(movable)} movable joints; at most {MAX_MOVABLE_JOINTS} are handled"
+        )
+    for kind, names in (("link", links), ("joint", [j.name for j in robot.joints])):
+        seen: set[str] = set()
+        for n in names:
+            if n in seen:
+                raise URDFError(name, f"two {kind}s are named {n!r}")
+            seen.add(n)
+    known = set(links)
+    parent_of: dict[str, str] = {}
+    children: dict[str, list[str]] = {}
+    for j in robot.joints:
+        for role, link in (("parent", j.parent), ("child", j.child)):
+            if link not in known:
+                raise URDFError(name, f"joint {j.name!r}: {role} link {link!r} not found")
+        if j.child in parent_of:
+            raise URDFError(
+                name,
+                f"link {j.child!r} has two parent joints ({parent_of[j.child]!r}, {j.name!r}): "
+                "a URDF must be a tree",
+            )
+        parent_of[j.child] = j.name
+        children.setdefault(j.parent, []).append(j.child)
+    roots = [n for n in links if n not in parent_of]
+    if len(roots) != 1:
+        what = (
+            "no root link (every link has a parent: a cycle)"
+            if not roots
+            else (f"several root links {roots}")
+        )
+        raise URDFError(name, f"the URDF must be one tree; {what}")
+    reached, stack = {roots[0]}, [roots[0]]
+    while stack:  # each link has one parent, so each is pushed at most once
+        for child in children.get(stack.pop(), ()):
+            if child not in reached:
+                reached.add(child)
+                stack.append(child)
+    if len(reached) != len(links):
+        lost = sorted(known - reached)
+        raise URDFError(
+            name, f"links {lost[:5]}{' ...' if len(lost) > 5 else ''} form a cycle apart "
+            f"from the root {roots[0]!r}"
+        )  # fmt: skip
+    for j in robot.joints:
+        if j.origin is not None and not np.all(np.isfinite(np.asarray(j.origin, dtype=float))):
+            raise URDFError(name, f"joint {j.name!r} has a non-finite origin")
+        if j.type not in MOVABLE_TYPES:
+            continue
+        if j.axis is not None:
+            axis = np.asarray(j.axis, dtype=float)
+            norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else float("nan")
+            if not (np.isfinite(norm) and norm > 1e-9):
+                raise URDFError(
+                    name, f"joint {j.name!r} has axis {axis.tolist()}: expected a non-zero 3-vector"
+                )
+            j.axis = axis / norm
+        lim = j.limit
+        if lim is None:
+            continue
+        for field in ("lower", "upper", "effort", "velocity"):
+            value = getattr(lim, field)
+            if value is not None and not np.isfinite(value):
+                raise URDFError(name, f"joint {j.name!r} has a non-finite {field} limit {value}")
+        if lim.lower is not None and lim.upper is not None and lim.lower > lim.upper:
+            raise URDFError(
+                name, f"joint {j.name!r} has lower limit {lim.lower} > upper limit {lim.upper}"
+            )
+        for field in ("effort", "velocity"):
+            value = getattr(lim, field)
+            if value is not None and value < 0:
+                raise URDFError(name, f"joint {j.name!r} has a negative {field} limit {value}")
+    for link in robot.links:
+        for kind, items in (("visual", link.visuals), ("collision", link.collisions)):
+            for item in items:
+                _check_geometry(item.geometry, f"link {link.name!r} {kind}", name)
+
+
+def _check_geometry(g: ud.Geometry | None, where: str, name: str) -> None:
+    if g is None:
+        return
+    dims: list[tuple[str, object, int]] = []
+    if g.box is not None:
+        dims.append(("box size", g.box.size, 3))
+    if g.cylinder is not None:
+        dims += [
+            ("cylinder radius", g.cylinder.radius, 1),
+            ("cylinder length", g.cylinder.length, 1),
+        ]
+    if g.sphere is not None:
+        dims.append(("sphere radius", g.sphere.radius, 1))
+    for what, value, size in dims:
+        a = np.atleast_1d(np.asarray(value if value is not None else [], dtype=float))
+        if a.shape != (size,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise URDFError(name, f"{where}: {what} {a.tolist()} must be {size} positive number(s)")
 
 
 def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
@@ -153,12 +292,16 @@ def find_path(
     parent_joint = {j.child: j for j in urdf.robot.joints}
     joints: list[ud.Joint] = []
     link = ee_link
+    visited = {link}
     while link != base:
         if link not in parent_joint:
             raise URDFError(name, f"no serial path from {base!r} to {ee_link!r}")
         joint = parent_joint[link]
         joints.append(joint)
         link = joint.parent
+        if link in visited:  # a cycle (validate_structure refuses those first)
+            raise URDFError(name, f"the joints above {ee_link!r} form a cycle at {link!r}")
+        visited.add(link)
     joints.reverse()
     path_links = (base, *[j.child for j in joints])
     if not joints:

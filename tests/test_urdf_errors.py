@@ -141,9 +141,99 @@ def test_end_effector_is_the_base(tmp_path: Path) -> None:
 
 def test_not_one_tree(tmp_path: Path) -> None:
     path = write(tmp_path, CHASER.replace("</robot>", '<link name="lost"/></robot>'))
-    with pytest.raises(ModelError) as info:
+    with pytest.raises(URDFError) as info:
         load(path)
     assert_names(info.value, path, "one tree", "'lost'")
+
+
+@pytest.mark.parametrize(
+    ("edit", "fragments"),
+    [
+        # link1 becomes joint2's child too: two parents
+        (substitute('<child link="link2"/>', '<child link="link1"/>'), ("'link1'", "two parent")),
+        # joint2 hangs link2 under link3: link2 -> link3 -> link2, cut off from the base
+        (substitute('<parent link="link1"/>', '<parent link="link3"/>'), ("cycle", "'base'")),
+        (substitute('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'), ("'joint1'", "axis")),
+        (substitute('<axis xyz="0 0 1"/>', '<axis xyz="0 0"/>'), ("'joint1'", "axis")),
+        (substitute('lower="-2.967"', 'lower="3.5"'), ("'joint2'", "lower limit 3.5")),
+        (substitute('effort="50"', 'effort="-5"'), ("'joint1'", "negative effort")),
+        (
+            substitute('<box size="1.014 0.926 0.828"/>', '<box size="1 1"/>'),
+            ("'base'", "box size"),
+        ),
+        (substitute('radius="0.055" length="0.20"', 'radius="-1" length="0.20"'), ("cylinder",)),
+        (substitute('<link name="link3">', '<link name="link2">'), ("two links", "'link2'")),
+    ],
+)
+def test_structure_errors(tmp_path: Path, edit: Callable[[str], str], fragments) -> None:
+    """Graph and joint problems are found before any search or Pinocchio sees the file (a
+    cycle used to send the path search into an endless loop)."""
+    path = write(tmp_path, edit(CHASER))
+    with pytest.raises(URDFError) as info:
+        load(path)
+    assert_names(info.value, path, *fragments)
+
+
+def test_a_non_unit_axis_is_normalised(tmp_path: Path, paper_chaser) -> None:
+    """An axis of length 2 means the same joint as the unit one (URDF: the axis is a
+    direction); the model is the shipped one to round-off."""
+    path = write(tmp_path, CHASER.replace('<axis xyz="0 1 0"/>', '<axis xyz="0 2 0"/>'))
+    robot = load(path, target_link="target")
+    q = pin.neutral(robot.base_model)
+    q[7:] = paper.INITIAL_PHI
+    H = pin.crba(robot.base_model, robot.base_model.createData(), q)
+    H0 = pin.crba(paper_chaser.base_model, paper_chaser.base_model.createData(), q)
+    np.testing.assert_allclose(H, H0, rtol=0, atol=1e-12)  # round-off of a 13x13 CRBA
+
+
+def _chain(n: int) -> str:
+    link = (
+        '<link name="l{i}"><inertial><mass value="1"/>'
+        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+    )
+    parts = ['<robot name="chain">', link.format(i=0)]
+    for i in range(1, n + 1):
+        parts.append(
+            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            '<origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>' + link.format(i=i)
+        )
+    return "".join(parts) + "</robot>"
+
+
+def test_too_large_urdfs_are_refused_before_pinocchio(tmp_path: Path) -> None:
+    """A 1000-joint chain made Pinocchio's Data (nv^3 tensors) exhaust 24 GB; it is refused
+    from the joint count, in milliseconds."""
+    import time
+
+    from ffadapt import urdf as U
+
+    path = write(tmp_path, _chain(U.MAX_MOVABLE_JOINTS + 1))
+    t0 = time.perf_counter()
+    with pytest.raises(URDFError) as info:
+        load(path, ee=f"l{U.MAX_MOVABLE_JOINTS + 1}")
+    assert time.perf_counter() - t0 < 5.0  # [s] generous: it is a count
+    assert_names(info.value, path, "movable joints", f"at most {U.MAX_MOVABLE_JOINTS}")
+    big = tmp_path / "big.urdf"
+    big.write_bytes(b" " * (U.MAX_URDF_BYTES + 1))
+    with pytest.raises(URDFError, match="bytes; URDFs of more than"):
+        load(big)
+
+
+def test_urdfdom_messages_do_not_reach_stderr(capfd: pytest.CaptureFixture[str]) -> None:
+    """What Pinocchio's URDF parser prints on file descriptor 2 is folded into the one-line
+    error instead (here a joint whose child link is missing, which only urdfdom sees)."""
+    from ffadapt.model import _pin_model
+
+    xml = (
+        '<robot name="r"><link name="a"/><joint name="j" type="fixed"><parent link="a"/>'
+        '<child link="b"/></joint></robot>'
+    )
+    with pytest.raises(URDFError) as info:
+        _pin_model(xml, "x.urdf")
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""
+    assert "\n" not in str(info.value) and "Pinocchio could not build the model" in str(info.value)
 
 
 # --------------------------------------------------------------------------- mass properties
