@@ -36,7 +36,8 @@ key                 shape       meaning
 ==================  ==========  ===========================================================
 
 Every array except ``lyapunov``, ``lyapunov_paper``, ``clearance`` and ``a_hat`` must be
-finite (those may hold NaN, not ±inf), and the quaternions of the three poses must have unit norm within :data:`QUAT_TOL`.
+finite (those may hold NaN, not ±inf), and the quaternions of the three poses must have
+unit norm within :data:`QUAT_TOL`.
 The key list is exact: a missing or an unknown key is an error (extensions go into
 ``metadata``).
 """
@@ -64,6 +65,8 @@ NUM_PARAMS = 20
 _MAY_BE_NAN = ("lyapunov", "lyapunov_paper", "clearance", "a_hat")
 #: tolerance on the norm of a stored unit quaternion
 QUAT_TOL = 1e-6
+#: the most array data a run file may declare [bytes] (checked before anything is read)
+MAX_RUN_BYTES = 4 * 2**30
 #: file name of a run inside its directory
 RUN_FILE_NAME = "trajectory.npz"
 
@@ -236,9 +239,12 @@ def load_run(path: str | os.PathLike[str]) -> Run:
         RunFileError: the file is missing or unreadable, or a key is missing, unknown, or has
             a wrong dtype, shape or value; the message names the key.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise RunFileError(repr(path), f"expected a path, got {type(path).__name__}")
     path = Path(path)
     if not path.is_file():
         raise RunFileError(path, "no such file" if not path.exists() else "not a file")
+    _check_headers(path)
     try:
         npz = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
@@ -255,6 +261,56 @@ def load_run(path: str | os.PathLike[str]) -> Run:
             except Exception as e:  # zip/format errors inside the archive
                 raise RunFileError(path, f"key {key!r} is unreadable: {e}") from e
     return Run(**_validate(data, str(path)))
+
+
+def _check_headers(path: Path) -> None:
+    """Refuse, before any array is read, a file that is not a zip archive or whose members'
+    ``.npy`` headers declare Python objects or more data than the member holds or than
+    :data:`MAX_RUN_BYTES` in all (a lying header would otherwise allocate it)."""
+    if not zipfile.is_zipfile(path):
+        with open(path, "rb") as f:
+            npy = f.read(6) == b"\x93NUMPY"
+        raise RunFileError(
+            path,
+            "a single .npy array, not an .npz archive of named arrays"
+            if npy
+            else "not a readable .npz file: no zip archive",
+        )
+    total = 0
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                key = info.filename.removesuffix(".npy")
+                with zf.open(info) as f:
+                    try:
+                        version = np.lib.format.read_magic(f)
+                        if version == (1, 0):
+                            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+                        else:
+                            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+                    except (ValueError, EOFError, OSError) as e:
+                        raise RunFileError(
+                            path, f"key {key!r} has no valid .npy header: {e}"
+                        ) from e
+                    header = f.tell()
+                if dtype.hasobject:
+                    raise RunFileError(
+                        path, f"key {key!r} cannot be read without pickle: it holds Python objects"
+                    )
+                nbytes = math.prod(shape) * dtype.itemsize
+                if nbytes > info.file_size - header:
+                    raise RunFileError(
+                        path,
+                        f"key {key!r} declares shape {shape} of {dtype} ({nbytes} bytes) but "
+                        f"holds {info.file_size - header} bytes",
+                    )
+                total += nbytes
+                if total > MAX_RUN_BYTES:
+                    raise RunFileError(
+                        path, f"declares more than {MAX_RUN_BYTES} bytes of arrays; refused"
+                    )
+    except (zipfile.BadZipFile, OSError) as e:
+        raise RunFileError(path, f"not a readable .npz file: {e}") from e
 
 
 # ---------------------------------------------------------------------- validation

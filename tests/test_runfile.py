@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import stat
@@ -205,11 +206,35 @@ def test_corrupt_member(tmp_path: Path) -> None:
         for name in src.namelist():
             data = b"not an npy header" if name == "phi.npy" else src.read(name)
             dst.writestr(name, data)
-    with pytest.raises(RunFileError, match="key 'phi' has dtype"):
+    with pytest.raises(RunFileError, match=r"key 'phi' has no valid \.npy header"):
         load_run(path)
     path.write_bytes(good.read_bytes()[:-100])  # truncated: the zip directory is gone
     with pytest.raises(RunFileError, match=r"not a readable \.npz"):
         load_run(path)
+
+
+def test_a_lying_header_is_refused_before_loading(tmp_path: Path) -> None:
+    """A member whose .npy header declares far more data than it holds (here 10^12 rows)
+    is refused from the header alone, before numpy allocates it."""
+    import tracemalloc
+
+    good = save_run(tmp_path / "good.npz", make_arrays())
+    path = tmp_path / "trajectory.npz"
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(path, "w") as dst:
+        for name in src.namelist():
+            data = src.read(name)
+            if name == "phi.npy":
+                buf = io.BytesIO()
+                header = {"descr": "<f8", "fortran_order": False, "shape": (10**12, n)}
+                np.lib.format.write_array_header_1_0(buf, header)
+                data = buf.getvalue() + data[-64:]
+            dst.writestr(name, data)
+    tracemalloc.start()
+    with pytest.raises(RunFileError, match=r"key 'phi' declares shape \(1000000000000, 7\)"):
+        load_run(path)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 50e6, peak  # [bytes] far below the 56 TB the header declares
 
 
 # ---------------------------------------------------------------------- keys
