@@ -304,8 +304,34 @@ def test_write_html(comparison: Path, tmp_path: Path) -> None:
     assert "<title>paper &lt;demo&gt;</title>" in page
     assert "adaptive" in page and "non_adaptive" in page  # the legend
     assert sorted(p.name for p in tmp_path.iterdir()) == ["replay.html"]  # no temporary left
-    with pytest.raises(ConfigError, match="cannot write"):
+    with pytest.raises(ConfigError, match="does not exist"):
         R.write_html(runs[:1], tmp_path / "no_dir" / "replay.html")
+
+
+def test_html_never_replaces_an_input_or_an_unforced_file(
+    comparison: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--html`` onto the run's own trajectory.npz or robot.urdf is refused even with
+    --force (it used to replace the run file with HTML, exit 0); an existing file of
+    someone else's needs --force; the refused files are untouched."""
+    import hashlib
+
+    def digest(p: Path) -> str:
+        return hashlib.sha256(p.read_bytes()).hexdigest()
+
+    run_dir = comparison / "adaptive"
+    for victim in (run_dir / "trajectory.npz", comparison / "robot.urdf"):
+        before = digest(victim)
+        for extra in ([], ["--force"]):
+            err = _cli_error(capsys, str(run_dir), "--html", str(victim), *extra)
+            assert "is an input of this command" in err
+        assert digest(victim) == before
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine")
+    assert "exists (use --force" in _cli_error(capsys, str(run_dir), "--html", str(notes))
+    assert notes.read_text() == "mine"
+    assert cli.main(["replay", str(run_dir), "--html", str(notes), "--force"]) == 0
+    assert notes.read_text().lstrip().startswith("<!DOCTYPE html>")
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from ..exceptions import ConfigError
+from ..outputs import check_output_file
 from ..validation import finite_or_null
 
 
@@ -31,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="a short run (seconds) for smoke tests; figures only indicative",
     )
     p.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
+    p.add_argument("--force", action="store_true", help="replace an existing --json file")
     p.add_argument(
         "--repeat",
         type=int,
@@ -46,8 +48,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.repeat is not None and args.repeat < 1:
         raise ConfigError(f"--repeat must be a positive number of samples, got {args.repeat}")
-    if args.json is not None and not Path(args.json).resolve().parent.is_dir():
-        raise ConfigError(f"cannot write {args.json}: no such directory")
+    if args.json is not None:  # before the measurements: someone's file is not replaced
+        check_output_file(args.json, force=args.force, what="--json file")
     if args.quick:
         settings = Settings.quick(args.repeat)
     else:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 
 from .. import replay
+from ..outputs import check_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,6 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"port of the live server on 127.0.0.1 (default: the first free one from "
         f"{replay.DEFAULT_PORT})",
     )
+    p.add_argument(
+        "--force", action="store_true", help="replace an existing --html file (never a run's)"
+    )
     p.add_argument("--open", action="store_true", help="open the live replay in the web browser")
     p.add_argument(
         "--no-wait",
@@ -77,6 +81,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     runs = replay.find_runs(args.run, args.urdf)
+    if args.html is not None:  # before any rendering: an input or someone's file is refused
+        inputs = [r.urdf for r in runs] + [r.source for r in runs if r.source is not None]
+        check_output_file(args.html, inputs=inputs, force=args.force, what="--html file")
     for r in runs:
         if not r.run.complete:
             print(f"note: run {r.name!r} stopped early at t = {r.run.t[-1]:.3f} s: {r.run.message}")
@@ -88,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
             speed=args.speed,
             loop=not args.no_loop,
             title=f"ffadapt replay: {args.run}",
+            force=args.force,
         )
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
         return 0

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..exceptions import ConfigError
+from ..outputs import check_output_file
 from .inputs import ReplayRun
 from .scene import DESIRED_COLOUR, ReplayScene
 from .server import MeshcatServer
@@ -34,6 +35,7 @@ def write_html(
     speed: float = 1.0,
     loop: bool = True,
     title: str = "ffadapt replay",
+    force: bool = False,
 ) -> Path:
     """Write the replay as one self-contained HTML file (meshcat's ``static_html``).
 
@@ -44,15 +46,18 @@ def write_html(
         speed: playback speed, 1 = real time (changeable in the page: ``timeScale``).
         loop: repeat forever, else play once and stop on the last frame.
         title: the page title.
+        force: replace an existing file (never one of the runs' files or URDFs).
 
     Returns:
         The path written.
 
     Raises:
-        ConfigError: bad stride or speed, or the file cannot be written.
+        ConfigError: bad stride or speed; the file exists (without ``force``), is one of
+            the inputs, or cannot be written.
         URDFError: a run's URDF does not match it.
     """
-    path = Path(path)
+    inputs = [r.urdf for r in runs] + [r.source for r in runs if r.source is not None]
+    path = check_output_file(path, inputs=inputs, force=force, what="HTML file")
     with MeshcatServer(port=0) as server:  # no browser connects: any port will do
         vis = server.visualizer()
         scene = ReplayScene(vis, runs, stride)

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .. import urdf as U
+from .._capture import native_stderr
 from ..exceptions import RunFileError, URDFError
 from ..runfile import RUN_FILE_NAME, Run, load_run
 
@@ -29,6 +31,7 @@ class ReplayRun:
     name: str
     run: Run
     urdf: Path
+    source: Path | None = None  # the run file it was read from
 
 
 def find_runs(
@@ -63,7 +66,7 @@ def find_runs(
     runs = []
     for f in files:
         name = f.parent.resolve().name if f.name == RUN_FILE_NAME else f.stem
-        runs.append(ReplayRun(name, load_run(f), _find_urdf(f, urdf)))
+        runs.append(ReplayRun(name, load_run(f), _find_urdf(f, urdf), f))
     return runs
 
 
@@ -89,14 +92,19 @@ def load_visual_model(
     Raises:
         URDFError: the URDF cannot be parsed, or its joints are not ``joint_names``.
     """
+    U.validate_structure(U.read_urdf(urdf), str(urdf))  # bounded, one tree: safe to build
     try:
         xml = urdf.read_text()
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), native_stderr() as chatter:
             warnings.simplefilter("ignore")
             model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
     except (OSError, ValueError, RuntimeError) as e:
-        raise URDFError(urdf, f"cannot build the Pinocchio model: {e}") from e
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        detail = chatter.first_line().removeprefix("Error:").strip()
+        raise URDFError(
+            urdf, f"cannot build the Pinocchio model: {first}" + (f" ({detail})" if detail else "")
+        ) from e
     names = list(model.names)[2:]  # universe, free flyer, then the joints in URDF order
     if names != list(joint_names) or model.nq != 7 + len(names):
         raise URDFError(

@@ -18,6 +18,7 @@ from typing import Any
 
 from .. import __version__
 from ..exceptions import ConfigError
+from ..outputs import check_output_dir
 from .config import SweepConfig, _read_toml, _to_toml, _toml_value, config_from_dict
 from .draws import DRAW_COLUMNS
 from .evaluation import METRIC_COLUMNS, RUNS, STATUS_COLUMNS
@@ -34,7 +35,10 @@ class SweepDirectory:
         self.csv_path = self.path / "sweep.csv"
 
     def check_config(self, config: SweepConfig, force: bool = False) -> None:
-        """Refuse a directory holding another configuration's sweep (unless ``force``)."""
+        """Refuse a path that is not a sweep directory (a file, or a non-empty directory
+        without ``config.toml``: someone else's files, which even ``force`` keeps), and one
+        holding another configuration's sweep (unless ``force``)."""
+        check_output_dir(self.path, marker=self.config_path.name, what="sweep directory")
         if force or not self.config_path.exists():
             return
         try:
