@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from . import __version__
-from .exceptions import FFAdaptError
+from .exceptions import FFAdaptError, Interrupted
 
 #: subcommand modules under ffadapt.commands, in the order ``--help`` lists them
 SUBCOMMANDS = ("model", "simulate", "replay", "bench", "sweep")
@@ -37,25 +39,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _ArgumentError(Exception):
-    pass
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the signal arrives: every ``KeyboardInterrupt`` handler (the
+    simulator's, the sweep's) keeps what was finished for it as for Ctrl-C."""
+
+
+_terminated: list[bool] = []  # set when SIGTERM arrived (the exit code says so)
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    _terminated.append(True)
+    raise Terminated()
+
+
+#: exit codes of an interrupted command (the shell's 128 + signal number)
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 success, 2 bad input or failed run)."""
+    """Run the CLI; returns the exit code (0 success, 2 bad input or failed run, 130/143
+    interrupted by SIGINT/SIGTERM after keeping what was finished)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    _terminated.clear()
     try:
         return int(args.func(args) or 0)
+    except Interrupted as e:  # the command kept what it had finished and says where
+        print(f"ffadapt {args.command}: {e}", file=sys.stderr)
+        return EXIT_SIGTERM if _terminated else EXIT_SIGINT
     except FFAdaptError as e:
         print(f"ffadapt {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"ffadapt {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_SIGTERM if _terminated else EXIT_SIGINT
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

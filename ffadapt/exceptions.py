@@ -71,6 +71,11 @@ class SimulationDiverged(FFAdaptError):
         super().__init__(message)
 
 
+class Interrupted(FFAdaptError):
+    """A long command was interrupted (Ctrl-C, SIGTERM) after keeping what it had finished;
+    the message says what was kept and where (the CLI exits with 130, or 143 for SIGTERM)."""
+
+
 class RunFileError(FFAdaptError):
     """A run file (``trajectory.npz``) is missing keys, has wrong shapes or non-finite data."""
 

@@ -12,11 +12,17 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import ConfigError, SimulationDiverged
+from .exceptions import ConfigError, Interrupted, SimulationDiverged
 from .plots import write_figures
 from .runfile import RUN_FILE_NAME, json_default, save_run
 from .scenarios import Scenario
-from .simulation import SimulationResult, resolve_settings, simulate
+from .simulation import (
+    SimulationResult,
+    check_recording,
+    resolve_settings,
+    row_spacing,
+    simulate,
+)
 from .validation import finite_or_null
 
 #: run labels and whether the controller adapts
@@ -70,9 +76,11 @@ def run_comparison(
         raise ConfigError(f"adapt must be both, on or off, got {adapt!r}")
     if fmt not in ("png", "pdf", "svg"):
         raise ConfigError(f"figure format must be png, pdf or svg, got {fmt!r}")
-    resolve_settings(
+    duration, dt, mode, rate = resolve_settings(
         scenario, **{k: settings.get(k) for k in ("duration", "dt", "mode", "control_rate")}
     )
+    spacing = row_spacing(scenario, dt, mode, rate, settings.get("record_dt"))
+    check_recording(duration, spacing or (dt if rate is None else 1.0 / rate))
     out = prepare_output(out, force)
     labels = [k for k, on in RUNS.items() if adapt == "both" or (adapt == "on") == on]
     (out / "robot.urdf").write_text(scenario.true_urdf_xml(), encoding="utf-8")
@@ -85,6 +93,8 @@ def run_comparison(
         (out / label).mkdir(exist_ok=True)
         save_run(out / label / RUN_FILE_NAME, res.run)
         results[label] = res
+        if res.stop_reason == "interrupted":  # keep it, write what there is, run no more
+            break
         if log:
             m = res.metrics
             err = 1e3 * m.get("final_second_rms_position_error", np.nan)
@@ -130,6 +140,14 @@ def run_comparison(
     text = json.dumps(finite_or_null(summary), indent=2, default=json_default, allow_nan=False)
     (out / "summary.json").write_text(text, encoding="utf-8")
     write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
+    interrupted = [k for k, r in results.items() if r.stop_reason == "interrupted"]
+    if interrupted:
+        label = interrupted[0]
+        kept = ", ".join(
+            f"{out / k / RUN_FILE_NAME}" + ("" if r.complete else " (incomplete)")
+            for k, r in results.items()
+        )
+        raise Interrupted(f"{results[label].message}; kept {kept}, summary.json and figures")
     failed = [(k, r) for k, r in results.items() if not r.complete]
     if failed:
         label, r = failed[0]

@@ -75,6 +75,24 @@ class SimulationResult:
     metrics: dict[str, float] = field(default_factory=dict)
 
 
+#: the most rows a run records (its arrays are allocated up front: about 0.9 kB a row for
+#: seven joints, so ~1.8 GB here)
+MAX_RECORDED_ROWS = 2_000_000
+
+
+def check_recording(duration: float, row_spacing: float) -> int:
+    """The number of rows a run of ``duration`` seconds records every ``row_spacing``
+    seconds, refused with a :class:`ConfigError` above :data:`MAX_RECORDED_ROWS` (before
+    anything is allocated or written)."""
+    rows = math.floor(duration / row_spacing + 1e-9) + 1
+    if rows > MAX_RECORDED_ROWS:
+        raise ConfigError(
+            f"duration {duration:g} s with a row every {row_spacing:g} s would record {rows:.3g} "
+            f"rows; at most {MAX_RECORDED_ROWS:.3g}: shorten the run or record less often"
+        )
+    return rows
+
+
 def check_settings(
     dt: float, mode: str, control_rate: float | None, duration: float | None = None
 ) -> int:
@@ -391,6 +409,7 @@ class Simulator:
     ) -> SimulationResult:  # fmt: skip
         """:meth:`run`'s loop."""
         check_settings(self.dt, self.mode, self.control_rate, duration)
+        check_recording(duration, self.dt * self.substeps * self.record_every)
         steps = round(duration / self.dt)
         ctrl_steps = steps // self.substeps
         rows = ctrl_steps // self.record_every + 1
@@ -514,6 +533,16 @@ def _world_momentum(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarr
     )
 
 
+def row_spacing(
+    scenario: Any, dt: float, mode: str, control_rate: float | None, record_dt: float | None
+) -> float | None:
+    """The ``record_dt`` a run uses: as given; else in continuous mode the scenario's, as a
+    whole number of steps (at least one); else None (a row every control sample)."""
+    if record_dt is None and mode == "continuous" and scenario.record_dt is not None:
+        record_dt = dt * max(1, round(scenario.record_dt / dt))
+    return record_dt
+
+
 def resolve_settings(
     scenario: Any,
     duration: float | None = None,
@@ -562,9 +591,7 @@ def simulate(
 
     ctrl = scenario.controller(adapt=adapt) if controller is None else controller
     duration, dt, mode, control_rate = resolve_settings(scenario, duration, dt, mode, control_rate)
-    if record_dt is None and mode == "continuous" and scenario.record_dt is not None:
-        # the scenario's row spacing, as a whole number of steps (at least one)
-        record_dt = dt * max(1, round(scenario.record_dt / dt))
+    record_dt = row_spacing(scenario, dt, mode, control_rate, record_dt)
     trajectory = scenario.trajectory()
     sim = Simulator(
         scenario.robot,

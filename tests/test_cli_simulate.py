@@ -83,6 +83,9 @@ def test_existing_output_needs_force(tmp_path: Path, capsys: pytest.CaptureFixtu
         (["--duration", "0"], "duration must be"),
         (["--mode", "sampled", "--control-rate", "300"], "not a whole number of steps"),
         (["--mode", "sampled", "--control-rate", "-5"], "positive control rate"),
+        # the recording would need 1e11 rows (it used to fail allocating 745 GiB after
+        # robot.urdf was written)
+        (["--duration", "1e9"], "would record 1e+11 rows"),
     ],
 )
 def test_bad_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv, words) -> None:
@@ -123,4 +126,35 @@ def test_diverged_run_is_kept_and_exit_code_2(tmp_path: Path, capsys) -> None:
     run = load_run(out / "adaptive" / "trajectory.npz")
     assert not run.complete and "left its position limits" in run.message
     assert 0 < run.t[-1] < 30
+    assert (out / "summary.json").is_file() and (out / "fig5_error.png").is_file()
+
+
+@pytest.mark.parametrize(("sig", "code"), [("SIGINT", 130), ("SIGTERM", 143)])
+def test_an_interrupted_run_is_kept(tmp_path: Path, sig: str, code: int) -> None:
+    """Ctrl-C (SIGINT) or SIGTERM during ``ffadapt simulate``: the run simulated so far is
+    written as an incomplete run file (stop_reason "interrupted") with summary.json and the
+    figures, one line says what was kept, and the exit code is 128 + the signal's number."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "int"
+    cmd = [sys.executable, "-m", "ffadapt.cli", "simulate", "--scenario", "paper",
+           "--adapt", "on", "--out", str(out), "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        while not (out / "robot.urdf").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.5)  # [s] into the simulation (the paper's 32 s take much longer)
+        proc.send_signal(getattr(signal, sig))
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == code, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted at t = " in lines[0] and "kept" in lines[0], err
+    run = load_run(out / "adaptive" / "trajectory.npz")
+    assert not run.complete and run.stop_reason == "interrupted" and 0 < run.t[-1] < 32
     assert (out / "summary.json").is_file() and (out / "fig5_error.png").is_file()

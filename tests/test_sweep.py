@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ffadapt import ConfigError, paper
+from ffadapt import ConfigError, Interrupted, paper
 from ffadapt import sweep as S
 from ffadapt.cli import main
 
@@ -262,7 +262,7 @@ def test_resume_redoes_only_the_missing_draws(
         if len(finished) == 3:
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(Interrupted, match=r"3 of 6 draws are kept in .*parts; the same command"):
         S.run_sweep(
             config, N, out, workers=2, evaluate=fake_evaluate, progress=False, on_part=interrupt
         )
@@ -417,3 +417,32 @@ def test_cli_real_simulation_draw_pair(tmp_path: Path, capsys: pytest.CaptureFix
     assert non["final_target_mass_error"] == pytest.approx(-draw.target_mass, rel=rel)
     expected = (1 - draw.base_true_ratio) * paper.BASE_MASS  # planned 168 kg minus the true base
     assert non["final_base_mass_error"] == pytest.approx(expected, rel=rel)
+
+
+def test_out_that_is_not_a_sweep_directory_is_refused(tmp_path: Path, capsys) -> None:
+    """A non-empty directory without config.toml is someone else's: refused, even with
+    --force, and its files stay as they were (a sweep used to replace a sweep.csv there)."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "sweep.csv").write_text("my own table")
+    for extra in ([], ["--force"]):
+        code = main(["sweep", "--n", "1", "--out", str(out), "--quiet", *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and "not written by ffadapt" in err, err
+    assert (out / "sweep.csv").read_text() == "my own table"
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.csv"]
+    file = tmp_path / "a_file"
+    file.write_text("x")
+    assert main(["sweep", "--n", "1", "--out", str(file), "--quiet"]) == 2
+    assert "is not a directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "text"),
+    [("--duration", "-1", "--duration -1.0"), ("--duration", "nan", "--duration nan")],
+)
+def test_overrides_are_named_in_errors(flag: str, value: str, text: str, capsys) -> None:
+    """A bad command-line override is named as the flag, not blamed on the config file."""
+    assert main(["sweep", "--n", "1", flag, value, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert text in err and "sweep_default.toml" not in err, err

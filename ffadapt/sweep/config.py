@@ -358,10 +358,18 @@ def load_config(
         if bad:
             raise ConfigError(f"{source}: {bad[0]!r} must be a table ([{bad[0]}])")
         data = _merge(data, user)
+    # the overrides come from the command line: checked here, so that an error names them
+    # and not the configuration file
     if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError(f"--seed {seed!r}: expected an integer >= 0")
         data["sweep"]["seed"] = seed
     if duration is not None:
-        data["sweep"]["duration"] = duration
+        if isinstance(duration, bool) or not isinstance(duration, (int, float)):
+            raise ConfigError(f"--duration {duration!r}: expected a number of seconds")
+        if not (math.isfinite(duration) and duration > 0):
+            raise ConfigError(f"--duration {duration!r}: must be a positive number of seconds")
+        data["sweep"]["duration"] = float(duration)
     return config_from_dict(data, source)
 
 

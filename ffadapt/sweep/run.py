@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import ConfigError, FFAdaptError
+from ..exceptions import ConfigError, FFAdaptError, Interrupted
 from .backends import Backend, WorkerLost, check_scheduler, make_backend
 from .config import SweepConfig
 from .draws import Draw, make_draw
@@ -104,6 +104,13 @@ def run_sweep(
             _evaluate_all(
                 config, todo, d, fingerprint, backend, evaluate, progress, n, max_attempts, on_part
             )
+        except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM as the CLI maps it
+            backend.close(cancel=True)
+            kept = len(list(d.parts.glob("draw_*.json")))
+            raise Interrupted(
+                f"interrupted: {kept} of {n} draws are kept in {d.parts}; "
+                "the same command resumes the sweep"
+            ) from e
         except BaseException:
             backend.close(cancel=True)
             raise
