@@ -30,16 +30,29 @@ key                 shape       meaning
                                 bodies that are not neighbours in the chain [m] (negative:
                                 penetration depth); NaN where the robot has no collision
                                 shapes
+``excitation``      (N,)        normalised smallest eigenvalue of the regressor's Gram matrix
+                                over a trailing window (:mod:`ffadapt.excitation`), in
+                                [0, 1]; NaN before a full window
 ``momentum``        (N, 6)      world linear momentum [kg m/s], then angular momentum about
                                 the world origin [kg m^2/s]
 ``metadata``        ()          JSON object (unicode): see :data:`METADATA_FIELDS`
 ==================  ==========  ===========================================================
 
-Every array except ``lyapunov``, ``lyapunov_paper``, ``clearance`` and ``a_hat`` must be
-finite (those may hold NaN, not ±inf), and the quaternions of the three poses must have
-unit norm within :data:`QUAT_TOL`.
-The key list is exact: a missing or an unknown key is an error (extensions go into
-``metadata``).
+Optional keys, in groups that come together (runs with a sensor or an actuator model):
+
+=====================  ==========  ========================================================
+``ee_pose_measured``   (N, 7)      the end-effector pose the controller measured (sensor
+``ee_twist_measured``  (N, 6)      model: noise, quantisation, latency), its twist
+``phi_measured``,      (N, n)      world-aligned as ``ee_twist``, and the joint angles and
+``dphi_measured``                  rates (URDF order and sign)
+``tau_commanded``      (N, n)      the controller's command [N m]; ``tau`` is then what the
+                                   joints apply at ``t[k]`` (saturated, noisy, lagging)
+=====================  ==========  ========================================================
+
+Every array except ``lyapunov``, ``lyapunov_paper``, ``clearance``, ``excitation`` and
+``a_hat`` must be finite (those may hold NaN, not ±inf), and the quaternions of the poses
+must have unit norm within :data:`QUAT_TOL`. The key list is exact: a missing or an unknown
+key is an error (extensions go into ``metadata``).
 """
 
 from __future__ import annotations
@@ -62,7 +75,7 @@ from .exceptions import RunFileError
 NUM_PARAMS = 20
 #: keys that may hold NaN ("not defined"): the Lyapunov functions and the estimates of a
 #: controller that has none, the clearance of a robot without collision shapes
-_MAY_BE_NAN = ("lyapunov", "lyapunov_paper", "clearance", "a_hat")
+_MAY_BE_NAN = ("lyapunov", "lyapunov_paper", "clearance", "excitation", "a_hat")
 #: tolerance on the norm of a stored unit quaternion
 QUAT_TOL = 1e-6
 #: the most array data a run file may declare [bytes] (checked before anything is read)
@@ -107,13 +120,27 @@ _SAMPLED: dict[str, tuple[int | str, ...]] = {
     "lyapunov": (),
     "lyapunov_paper": (),
     "clearance": (),
+    "excitation": (),
     "momentum": (6,),
 }
 _CONSTANT: dict[str, tuple[int, ...]] = {"a_true": (NUM_PARAMS,), "param_names": (NUM_PARAMS,)}
-_POSES = ("base_pose", "ee_pose", "ee_pose_des")
+#: optional sampled keys, by group: a group's keys are all present or all absent
+OPTIONAL_GROUPS: dict[str, dict[str, tuple[int | str, ...]]] = {
+    "sensors": {
+        "ee_pose_measured": (7,),
+        "ee_twist_measured": (6,),
+        "phi_measured": ("n",),
+        "dphi_measured": ("n",),
+    },
+    "actuators": {"tau_commanded": ("n",)},
+}
+_OPTIONAL = {k: v for group in OPTIONAL_GROUPS.values() for k, v in group.items()}
+_POSES = ("base_pose", "ee_pose", "ee_pose_des", "ee_pose_measured")
 _JOINT_KEYS = ("phi", "dphi", "tau")
 #: every key of a run file, in the order of :class:`Run`'s attributes
 KEYS: tuple[str, ...] = (*_SAMPLED, *_CONSTANT, "metadata")
+#: the optional keys (:data:`OPTIONAL_GROUPS`)
+OPTIONAL_KEYS: tuple[str, ...] = tuple(_OPTIONAL)
 
 
 @dataclass
@@ -138,10 +165,16 @@ class Run:
     lyapunov: np.ndarray
     lyapunov_paper: np.ndarray
     clearance: np.ndarray
+    excitation: np.ndarray
     momentum: np.ndarray
     a_true: np.ndarray
     param_names: np.ndarray
     metadata: dict[str, Any]
+    ee_pose_measured: np.ndarray | None = None
+    ee_twist_measured: np.ndarray | None = None
+    phi_measured: np.ndarray | None = None
+    dphi_measured: np.ndarray | None = None
+    tau_commanded: np.ndarray | None = None
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: object = "<run>") -> Run:
@@ -196,6 +229,7 @@ class Run:
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The run as the arrays stored in the file (``metadata`` as a 0-d JSON string)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out = {k: v for k, v in out.items() if v is not None}  # absent optional keys
         out["metadata"] = np.array(_dump_json(self.metadata, _raiser("<run>")))
         return out
 
@@ -207,7 +241,7 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
     Args:
         path: destination, conventionally ``.../trajectory.npz``.
         run: a :class:`Run`, or a mapping with every key of :data:`KEYS` (``metadata`` as
-            a dict or a JSON string).
+            a dict or a JSON string) and any groups of :data:`OPTIONAL_KEYS`.
 
     Returns:
         The path written.
@@ -218,7 +252,8 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
     path = Path(path)
     data = run.to_arrays() if isinstance(run, Run) else dict(run)
     valid = _validate(data, str(path))
-    arrays = {key: valid[key] for key in KEYS if key != "metadata"}
+    arrays = {key: valid[key] for key in (*KEYS, *OPTIONAL_KEYS) if key in valid}
+    del arrays["metadata"]
     arrays["metadata"] = np.array(json.dumps(valid["metadata"]))
     # same folder, so that os.replace is an atomic rename; mode "xb" honours the umask
     tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
@@ -321,14 +356,20 @@ def _validate(data: Mapping[str, Any], source: str) -> dict[str, Any]:
     missing = [k for k in KEYS if k not in data]
     if missing:
         raise fail(f"missing key(s) {', '.join(map(repr, missing))}")
-    unknown = sorted(set(data) - set(KEYS))
+    unknown = sorted(set(data) - set(KEYS) - set(OPTIONAL_KEYS))
     if unknown:
         raise fail(f"unknown key(s) {', '.join(map(repr, unknown))}")
+    present = [k for k in OPTIONAL_KEYS if k in data]
+    for group, keys in OPTIONAL_GROUPS.items():
+        have = [k for k in keys if k in data]
+        if have and len(have) != len(keys):
+            lacking = [k for k in keys if k not in data]
+            raise fail(f"optional key(s) {', '.join(map(repr, lacking))} missing ({group} group)")
 
     metadata = _check_metadata(data["metadata"], fail)
     out: dict[str, Any] = {"metadata": metadata}
     arrays = {}
-    for key in (*_SAMPLED, "a_true"):
+    for key in (*_SAMPLED, *present, "a_true"):
         a = np.asarray(data[key])
         if a.dtype.kind != "f":
             raise fail(f"key {key!r} has dtype {a.dtype}, expected float")
@@ -349,7 +390,7 @@ def _validate(data: Mapping[str, Any], source: str) -> dict[str, Any]:
             f"metadata 'joint_names' has {n} names but 'phi', 'dphi', 'tau' have "
             f"{widths.pop()} columns"
         )
-    for key, tail in _SAMPLED.items():
+    for key, tail in (*_SAMPLED.items(), *((k, _OPTIONAL[k]) for k in present)):
         expected = (N, *(n if d == "n" else d for d in tail))
         if arrays[key].shape != expected:
             raise fail(f"key {key!r} has shape {arrays[key].shape}, expected {expected}")
@@ -368,7 +409,7 @@ def _validate(data: Mapping[str, Any], source: str) -> dict[str, Any]:
     if N > 1 and not np.all(np.diff(t) > 0):
         k = int(np.argmax(np.diff(t) <= 0))
         raise fail(f"key 't' is not strictly increasing (t[{k}] = {t[k]}, t[{k + 1}] = {t[k + 1]})")
-    for key in _POSES:
+    for key in (k for k in _POSES if k in arrays):
         norm = np.linalg.norm(arrays[key][:, 3:], axis=1)
         err = np.abs(norm - 1.0)
         if err.max() > QUAT_TOL:

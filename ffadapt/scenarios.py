@@ -22,12 +22,14 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
+from .actuators import ActuatorModel
 from .controllers.adaptive import AdaptiveController
 from .exceptions import ConfigError
 from .gains import GAIN_SETS, Gains
 from .model import FreeFloatingRobot
 from .parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
 from .regressor import Regressor
+from .sensors import SensorNoise
 from .trajectory import InclinedCircle
 
 
@@ -64,6 +66,12 @@ class Scenario:
         reading: controller reading ("exact" or "printed"). dls_damping: [kg m].
         nullspace_gain, centering_gain: the controller's null-space term (K_n [1/s], K_c
             [rad^2/s]; README "The controller").
+        sensors, sensor_seed: what the controller measures (:class:`~ffadapt.sensors.SensorNoise`,
+            sampled mode) and the noise's seed; None: the exact state.
+        actuators: between command and applied torque
+            (:class:`~ffadapt.actuators.ActuatorModel`); None: the command as it is.
+        excitation_window: window of the run file's excitation measure [s]
+            (:mod:`ffadapt.excitation`).
     """
 
     name: str
@@ -83,6 +91,10 @@ class Scenario:
     dls_damping: float = 1e-6
     nullspace_gain: float = 2.0
     centering_gain: float = 0.5
+    sensors: SensorNoise | None = None
+    sensor_seed: int = 0
+    actuators: ActuatorModel | None = None
+    excitation_window: float = 5.0
     regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:

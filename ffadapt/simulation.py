@@ -34,9 +34,12 @@ import numpy as np
 import pinocchio as pin
 from threadpoolctl import threadpool_limits
 
+from .actuators import ActuatorModel, Actuators
 from .controllers.base import Controller, ControlOutput, Measurement, Reference
 from .exceptions import ConfigError, SimulationDiverged, SingularityError
+from .exceptions import FFAdaptError as FFAdaptErrorBase
 from .model import FreeFloatingRobot
+from .sensors import SensorModel, SensorNoise
 
 MODES = ("continuous", "sampled")
 
@@ -62,12 +65,17 @@ class SimulationResult:
             if complete).
         steps: integration steps taken.
         wall_time: [s].
+        saturated_samples, saturated_per_joint: control samples (steps in continuous mode)
+            whose command the actuators clipped, in all and per joint (None without an
+            actuator model).
     """
 
     arrays: dict[str, np.ndarray]
     complete: bool = True
     message: str = ""
     stop_reason: str = ""
+    saturated_samples: int | None = None  # control samples with a clipped command
+    saturated_per_joint: list[int] | None = None  # the same per joint, URDF order
     steps: int = 0
     wall_time: float = 0.0
     metadata: dict[str, object] = field(default_factory=dict)
@@ -126,8 +134,10 @@ def check_settings(
 class _Recorder:
     """Preallocated row storage for the run file (no per-sample list growth)."""
 
-    def __init__(self, rows: int, n: int, p: int) -> None:
-        shapes = {
+    def __init__(
+        self, rows: int, n: int, p: int, *, sensors: bool = False, actuators: bool = False
+    ) -> None:
+        shapes: dict[str, tuple[int, ...]] = {
             "t": (),
             "base_pose": (7,),
             "base_twist": (6,),
@@ -144,6 +154,11 @@ class _Recorder:
             "clearance": (),
             "momentum": (6,),
         }
+        if sensors:
+            shapes.update(ee_pose_measured=(7,), ee_twist_measured=(6,), phi_measured=(n,),
+                          dphi_measured=(n,))  # fmt: skip
+        if actuators:
+            shapes["tau_commanded"] = (n,)
         self.data = {k: np.full((rows, *s), np.nan) for k, s in shapes.items()}
         self.k = 0
 
@@ -168,6 +183,13 @@ class Simulator:
         a_true: (p,) true parameters, only for the Lyapunov function of the record (the
             controller never sees them).
         check_limits: stop when a joint leaves its position limits.
+        sensors: noise, quantisation and latency of what the controller measures
+            (:class:`~ffadapt.sensors.SensorNoise`; sampled mode only), or None for the
+            exact state.
+        sensor_seed: seed of the sensor noise.
+        actuators: saturation, noise and lag between command and applied torque
+            (:class:`~ffadapt.actuators.ActuatorModel`; noise and lag need sampled mode), or
+            None for the command applied as it is.
     """
 
     def __init__(
@@ -183,8 +205,23 @@ class Simulator:
         record_dt: float | None = None,
         a_true: np.ndarray | None = None,
         check_limits: bool = True,
+        sensors: SensorNoise | None = None,
+        sensor_seed: int = 0,
+        actuators: ActuatorModel | None = None,
     ) -> None:
         self.substeps = check_settings(dt, mode, control_rate)
+        if sensors is not None and mode != "sampled":
+            raise ConfigError(
+                "a sensor model needs sampled mode (the controller measures once per sample)"
+            )
+        if actuators is not None and actuators.sampled_only and mode != "sampled":
+            raise ConfigError("actuator torque noise and lag need sampled mode")
+        self.sensors = (
+            None
+            if sensors is None
+            else SensorModel(robot, sensors, 1.0 / float(control_rate), sensor_seed)  # type: ignore[arg-type]
+        )
+        self.actuators = None if actuators is None else Actuators(actuators, robot.limits.effort)
         self.robot = robot
         self.plant = plant_model
         self.pdata = plant_model.createData()
@@ -228,17 +265,31 @@ class Simulator:
         self._refs = [self._refs[-1], (t, ref)] if self._refs else [(t, ref)]
         return ref
 
+    def _measure(self, t: float, q: np.ndarray, v: np.ndarray) -> Measurement:
+        """What the controller sees of the true state at ``t`` (the sensor model's
+        measurement, or the state itself)."""
+        return Measurement(t, q, v) if self.sensors is None else self.sensors.measure(t, q, v)
+
     def _control(
-        self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        xc: np.ndarray,
+        measurement: Measurement | None = None,
     ) -> tuple[ControlOutput, Reference]:
-        """The controller's output at ``(t, q, v, x_c)``; raises :class:`_Stop` when the
-        state is not finite (an RK4 stage can leave the finite numbers before a step ends),
-        the controller raises, or its outputs have the wrong size or a non-finite torque."""
+        """The controller's output at ``(t, q, v, x_c)`` (given ``measurement``, or one taken
+        now); raises :class:`_Stop` when the state is not finite (an RK4 stage can leave the
+        finite numbers before a step ends), the controller raises, or its outputs have the
+        wrong size or a non-finite torque."""
         if not (_finite(q) and _finite(v) and _finite(xc)):
             raise _Stop("non_finite", f"non-finite state at t = {t:.6g} s")
         ref = self._reference(t)
+        if measurement is None:
+            measurement = self._measure(t, q, v)
+        self._measurement = measurement
         try:
-            out = self.controller.compute(Measurement(t, q, v), ref, xc)
+            out = self.controller.compute(measurement, ref, xc)
         except SingularityError as e:
             raise _Stop("singularity", f"stopped at t = {t:.6g} s: {e}") from e
         except (FloatingPointError, ArithmeticError) as e:
@@ -299,13 +350,15 @@ class Simulator:
         h2 = 0.5 * h
         t_end = t + h if t_end is None else t_end
         continuous = held is None
+        act = self.actuators
         if continuous:
             out = first if first is not None else self._control(t, q, v, xc)[0]
             z0 = np.concatenate((np.zeros(nv), v, xc))
-        else:  # the same torque at every stage, x_c held
+            tau[6:] = self.robot.phi_to_inverted(out.tau if act is None else act.saturate(out.tau))
+        else:  # the held command at every stage (through the actuators' lag), x_c held
             out = held
             z0 = np.concatenate((np.zeros(nv), v))
-        tau[6:] = self.robot.phi_to_inverted(out.tau)
+            tau[6:] = self.robot.phi_to_inverted(out.tau if act is None else act.applied(t))
         a = pin.aba(m, pd, q, v, tau)
         k = [np.concatenate((v, a, out.state_derivative) if continuous else (v, a))]
         for ti, c in ((t + h2, h2), (t + h2, h2), (t_end, h)):
@@ -314,7 +367,10 @@ class Simulator:
             qi = pin.integrate(m, q, th)
             if continuous:
                 out = self._control(ti, qi, vi, z[2 * nv :])[0]
-                tau[6:] = self.robot.phi_to_inverted(out.tau)
+                applied = out.tau if act is None else act.saturate(out.tau)
+                tau[6:] = self.robot.phi_to_inverted(applied)
+            elif act is not None and act.model.lag > 0.0:
+                tau[6:] = self.robot.phi_to_inverted(act.applied(ti))
             a = pin.aba(m, pd, qi, vi, tau)
             # the pullback of the velocity to the tangent space at q (:meth:`_pullback`)
             d_root = pin.Jlog6(pin.exp6(th[:6])).dot(vi[:6])
@@ -343,7 +399,18 @@ class Simulator:
         d["base_twist"][k] = _world_aligned(q_b[:7], v_b[:6])
         d["phi"][k] = q_b[7:]
         d["dphi"][k] = v_b[6:]
-        d["tau"][k] = out.tau
+        act = self.actuators
+        if act is None:
+            d["tau"][k] = out.tau
+        else:  # what the joints apply at t (saturated, noisy, lagging), and the command
+            d["tau"][k] = act.applied(t) if self.mode == "sampled" else act.saturate(out.tau)
+            d["tau_commanded"][k] = out.tau
+        if self.sensors is not None:  # what the controller measured
+            mq, mv = self._measurement.q, self._measurement.v
+            d["ee_pose_measured"][k] = mq[:7]
+            d["ee_twist_measured"][k] = _world_aligned(mq[:7], mv[:6])
+            d["phi_measured"][k] = robot.phi_from_inverted(mq[7:])
+            d["dphi_measured"][k] = robot.phi_from_inverted(mv[6:])
         d["ee_pose"][k] = q[:7]
         d["ee_twist"][k] = _world_aligned(q[:7], v[:6])
         d["ee_pose_des"][k] = ref.pose
@@ -417,11 +484,16 @@ class Simulator:
         probe = self.controller.parameter_estimate(np.zeros(self.controller.state_size()))
         if probe is not None:
             p = len(probe)
-        rec = _Recorder(rows, self.n, p)
+        rec = _Recorder(rows, self.n, p, sensors=self.sensors is not None,
+                        actuators=self.actuators is not None)  # fmt: skip
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
         self._refs = []
         ref0 = self._reference(0.0)
-        xc = np.asarray(self.controller.initial_state(Measurement(0.0, q, v), ref0), dtype=float)
+        for model in (self.sensors, self.actuators):
+            if model is not None:
+                model.reset()
+        measurement0 = self._measure(0.0, q, v)  # the first sample serves both calls at t = 0
+        xc = np.asarray(self.controller.initial_state(measurement0, ref0), dtype=float)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -440,7 +512,12 @@ class Simulator:
         try:
             for c in range(ctrl_steps + 1):
                 t = c * self.substeps * self.dt
-                out, ref = self._control(t, q, v, xc)
+                out, ref = self._control(t, q, v, xc, measurement0 if c == 0 else None)
+                if self.actuators is not None:
+                    if self.mode == "sampled":
+                        self.actuators.command(t, out.tau)
+                    else:
+                        self.actuators.count(out.tau)
                 if c % self.record_every == 0:
                     self._record(rec, t, q, v, out, ref, xc)
                 if c == ctrl_steps:
@@ -473,6 +550,9 @@ class Simulator:
             steps=step,
             wall_time=time.perf_counter() - t0,
         )
+        if self.actuators is not None:
+            result.saturated_samples = self.actuators.saturated_samples
+            result.saturated_per_joint = self.actuators.saturated_per_joint.tolist()
         if message and raise_on_divergence:
             raise SimulationDiverged(message, step * self.dt, result)
         return result
@@ -505,6 +585,24 @@ def lyapunov_functions(
         float(0.5 * s_full @ H @ s_full + parameter_term),
         float(0.5 * s_q @ H_star @ s_q + parameter_term),
     )
+
+
+def _excitation(scenario: Any, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """The run file's ``excitation`` key from the recorded motion (:mod:`ffadapt.excitation`),
+    NaN where it cannot be computed (fewer rows than a window, a non-finite state)."""
+    from .excitation import excitation_measure, motion_regressors, parameter_scales
+
+    t = arrays["t"]
+    nan = np.full(t.shape, np.nan)
+    if t.size < 3 or t[-1] - t[0] < scenario.excitation_window:
+        return nan
+    try:
+        Phi = motion_regressors(scenario.robot, scenario.regressor, arrays)
+        return excitation_measure(
+            t, Phi, parameter_scales(scenario.a_true), scenario.excitation_window
+        )
+    except FFAdaptErrorBase:  # e.g. a state that left the finite numbers in the last row
+        return nan
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -581,6 +679,10 @@ def simulate(
     """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's controller
     (``adapt`` on or off) or with ``controller``; settings default to the scenario's.
 
+    The scenario's ``sensors``, ``sensor_seed`` and ``actuators`` decide what the
+    controller measures and what the joints apply (``scenario.replace(sensors=None)`` for
+    exact measurements).
+
     Returns a :class:`SimulationResult` whose ``run`` is the validated
     :class:`~ffadapt.runfile.Run` (incomplete if the run diverged) and ``metrics`` its
     :func:`~ffadapt.metrics.summarize` figures.
@@ -592,6 +694,7 @@ def simulate(
     ctrl = scenario.controller(adapt=adapt) if controller is None else controller
     duration, dt, mode, control_rate = resolve_settings(scenario, duration, dt, mode, control_rate)
     record_dt = row_spacing(scenario, dt, mode, control_rate, record_dt)
+    sensors, actuators, sensor_seed = scenario.sensors, scenario.actuators, scenario.sensor_seed
     trajectory = scenario.trajectory()
     sim = Simulator(
         scenario.robot,
@@ -604,10 +707,14 @@ def simulate(
         record_dt=record_dt,
         a_true=scenario.a_true,
         check_limits=check_limits,
+        sensors=sensors,
+        sensor_seed=sensor_seed,
+        actuators=actuators,
     )
     q0, v0 = scenario.initial_state()
     result = sim.run(q0, v0, duration, progress=progress)
     arrays = result.arrays
+    arrays["excitation"] = _excitation(scenario, arrays)
     p = len(scenario.a_true)
     if arrays["a_hat"].shape[1] != p:  # a controller without estimates
         arrays["a_hat"] = np.full((arrays["t"].shape[0], p), np.nan)
@@ -631,7 +738,16 @@ def simulate(
         "nullspace_gain": getattr(ctrl, "nullspace_gain", None),
         "centering_gain": getattr(ctrl, "centering_gain", None),
         "gains": gains.to_dict() if gains is not None else {},
-        "circle": {**scenario.circle, "center": trajectory.center.tolist()},
+        "circle": {
+            **{
+                k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in scenario.circle.items()
+            },
+            "center": trajectory.center.tolist(),
+        },
+        "sensors": None if sensors is None else {**sensors.to_dict(), "seed": sensor_seed},
+        "actuators": None if actuators is None else actuators.to_dict(),
+        "saturated_samples": result.saturated_samples,
+        "saturated_per_joint": result.saturated_per_joint,
         "versions": {
             "ffadapt": __version__,
             "pinocchio": pin.__version__,

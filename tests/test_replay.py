@@ -105,6 +105,7 @@ def synthetic_run(
         "lyapunov": np.full(N, np.nan),
         "lyapunov_paper": np.full(N, np.nan),
         "clearance": np.full(N, np.nan),
+        "excitation": np.full(N, np.nan),
         "momentum": np.zeros((N, 6)),
         "metadata": {
             "ee_link": robot.ee_link,

@@ -50,6 +50,7 @@ def make_arrays(seed: int = 0) -> dict[str, Any]:
         "lyapunov": lyap,
         "lyapunov_paper": lyap.copy(),
         "clearance": rng.uniform(-0.1, 1.0, N),
+        "excitation": np.r_[np.full(3, np.nan), rng.uniform(0, 1, N - 3)],
         "momentum": rng.normal(size=(N, 6)),
         "metadata": {
             "ee_link": "ee",
