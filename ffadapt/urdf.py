@@ -8,11 +8,13 @@ their new frames by construction (see :func:`reroot`).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import io
+import logging
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
@@ -75,7 +77,10 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False)
+            with _quiet_yourdfpy():
+                urdf = yourdfpy.URDF.load(
+                    io.BytesIO(data), build_scene_graph=False, load_meshes=False
+                )
     except Exception as e:  # yourdfpy errors on well-formed XML that is not a URDF
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise URDFError(name, f"cannot parse URDF: {first}") from e
@@ -289,9 +294,23 @@ def reroot(urdf: yourdfpy.URDF, path: ChainPath) -> tuple[yourdfpy.URDF, dict[st
     return inverted, offset
 
 
+@contextlib.contextmanager
+def _quiet_yourdfpy() -> Iterator[None]:
+    """yourdfpy logs "Unable to resolve filename" for every mesh it cannot find while writing;
+    ffadapt loads no meshes there (:mod:`ffadapt.collision` reports those it cannot load)."""
+    logger = logging.getLogger("yourdfpy")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def to_xml(urdf: yourdfpy.URDF) -> str:
     """Serialise a URDF to an XML string (as Pinocchio's ``buildModelFromXML`` reads it)."""
-    out = urdf.write_xml_string()
+    with _quiet_yourdfpy():
+        out = urdf.write_xml_string()
     return out.decode() if isinstance(out, bytes) else out
 
 
