@@ -1,0 +1,167 @@
+"""Clearance between the robot's bodies (ffadapt.collision): signed distances against
+hand-computed ones, invariance under a rigid motion of the whole robot, neighbours left out,
+the shipped chaser's start, robots without shapes, and collision meshes that cannot be
+loaded."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffadapt import URDFError, load_paper_chaser, paper
+from ffadapt.collision import Clearance
+from ffadapt.model import FreeFloatingRobot
+
+INERTIAL = (
+    '<inertial><mass value="1.0"/>'
+    '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>'
+)
+
+
+def _shape(kind: str, size: float) -> str:
+    if kind == "box":
+        return f'<box size="{size} {size} {size}"/>'
+    return f'<sphere radius="{size / 2}"/>'
+
+
+def _probe_xml(kind: str, size: float = 1.0) -> str:
+    """A base carrying a cube (or sphere) of edge (diameter) ``size`` at its origin, and a
+    chain yaw (joint a) - slide along x (joint b) - yaw about its own centre (joint c) ending
+    in a second one: the second shape's centre is at ``x = φ_b`` on the base's x axis,
+    turned by ``φ_c``. Link a carries a small sphere inside the base (neighbours: never
+    measured against the base)."""
+    shape = _shape(kind, size)
+    xml = f"""<robot name="probe">
+      <link name="base">{INERTIAL}
+        <collision><geometry>{shape}</geometry></collision></link>
+      <joint name="a" type="revolute"><parent link="base"/><child link="la"/>
+        <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+      <link name="la">{INERTIAL}
+        <collision><origin xyz="0 0 -0.4"/><geometry><sphere radius="0.05"/></geometry>
+        </collision></link>
+      <joint name="b" type="prismatic"><parent link="la"/><child link="lb"/>
+        <axis xyz="1 0 0"/><limit lower="-5" upper="5" velocity="1" effort="1"/></joint>
+      <link name="lb">{INERTIAL}</link>
+      <joint name="c" type="revolute"><parent link="lb"/><child link="tip"/>
+        <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+      <link name="tip">{INERTIAL}<collision><geometry>{shape}</geometry></collision></link>
+    </robot>"""
+    return xml
+
+
+def probe_robot(kind: str, size: float = 1.0) -> FreeFloatingRobot:
+    """The robot of :func:`_probe_xml`."""
+    return FreeFloatingRobot.from_string(_probe_xml(kind, size), "tip")
+
+
+def at_origin(robot: FreeFloatingRobot, phi: list[float]) -> np.ndarray:
+    return robot.base_configuration(np.array([0, 0, 0, 0, 0, 0, 1.0]), np.array(phi))
+
+
+# GJK/EPA stop within 1e-10 m of the exact distance for boxes and spheres (measured
+# 5e-11 m); 1e-6 m leaves room and is far below anything a clearance check resolves
+TOL = 1e-6
+
+
+@pytest.mark.parametrize("x", [2.0, 1.3, 1.05, 0.9, 0.6, 0.25])
+@pytest.mark.parametrize("kind", ["box", "sphere"])
+def test_signed_distance_of_aligned_shapes(kind: str, x: float) -> None:
+    """Two unit cubes with parallel faces, or two unit spheres, centres ``x`` apart: the
+    signed distance is ``x - 1`` (negative: the depth of the overlap)."""
+    clearance = Clearance(probe_robot(kind))
+    d, pair = clearance.at(at_origin(clearance.robot, [0.0, x, 0.0]))
+    assert d == pytest.approx(x - 1.0, abs=TOL)
+    assert pair == ("base", "tip")
+
+
+@pytest.mark.parametrize("x", [1.6, 1.25, 1.15])
+def test_signed_distance_of_a_turned_cube(x: float) -> None:
+    """A unit cube turned by 45 deg about z presents an edge to the other's face: the edge
+    is ``1/sqrt(2)`` from its centre, so the signed distance is ``x - 1/2 - 1/sqrt(2)``,
+    separated (x = 1.6, 1.25) or overlapping by 57 mm (x = 1.15; the shortest way out is
+    back along x, since the edge is far from the face's rim)."""
+    clearance = Clearance(probe_robot("box"))
+    d, _ = clearance.at(at_origin(clearance.robot, [0.0, x, np.pi / 4]))
+    assert d == pytest.approx(x - 0.5 - np.sqrt(0.5), abs=TOL)
+
+
+def test_neighbours_and_shapes_of_one_body_are_not_measured() -> None:
+    """The base and link a are neighbours (joint a): their pair is left out, although link
+    a's sphere lies inside the base cube; link a and the tip are not neighbours."""
+    clearance = Clearance(probe_robot("box"))
+    assert sorted(clearance.pairs) == [("base", "tip"), ("la", "tip")]
+    d, pair = clearance.at(at_origin(clearance.robot, [0.0, 3.0, 0.0]))
+    assert d > 0 and pair == ("base", "tip")
+
+
+def test_clearance_is_invariant_under_a_rigid_motion_of_the_whole_robot(rng) -> None:
+    """Moving and turning the base (the whole robot with it) changes no distance."""
+    robot = load_paper_chaser()
+    clearance = Clearance(robot)
+    phi = paper.INITIAL_PHI
+    ref = clearance.distances(robot.base_configuration(paper.INITIAL_BASE_POSE, phi))
+    for _ in range(5):
+        pose = pin.SE3ToXYZQUAT(pin.SE3.Random())
+        d = clearance.distances(robot.base_configuration(pose, phi))
+        # GJK tolerance on shapes a metre across, in another frame: round-off well under 1e-8
+        np.testing.assert_allclose(d, ref, atol=1e-8)
+
+
+def test_along_agrees_with_at(rng) -> None:
+    robot = load_paper_chaser()
+    clearance = Clearance(robot)
+    rows = [robot.random_state(rng)[0] for _ in range(6)]
+    base_pose = np.array([q[:7] for q in rows])
+    phi = np.array([q[7:] for q in rows])
+    d, pairs = clearance.along(base_pose, phi)
+    for q, dk, pk in zip(rows, d, pairs):
+        assert (dk, pk) == clearance.at(q)
+
+
+def test_shipped_chaser_start_is_clear() -> None:
+    """The default start keeps every non-neighbouring pair at least 2 cm apart."""
+    robot = load_paper_chaser()
+    q0 = robot.base_configuration(paper.INITIAL_BASE_POSE, paper.INITIAL_PHI)
+    d, pair = Clearance(robot).at(q0)
+    assert d >= 0.02, (d, pair)
+
+
+def test_robot_without_shapes_has_nan_clearance() -> None:
+    text = paper.CHASER_URDF.read_text(encoding="utf-8")
+    import re
+
+    bare = re.sub(r"<collision>.*?</collision>", "", text, flags=re.S)
+    robot = FreeFloatingRobot.from_string(bare, "ee", target_link="target")
+    clearance = Clearance(robot)
+    assert clearance.num_pairs == 0
+    q = robot.base_configuration(paper.INITIAL_BASE_POSE, paper.INITIAL_PHI)
+    d, pair = clearance.at(q)
+    assert np.isnan(d) and pair is None
+    ds, pairs = clearance.along(q[None, :7], q[None, 7:])
+    assert np.isnan(ds).all() and pairs == [None]
+
+
+PROBE_MESH = '<collision><geometry><mesh filename="meshes/la.stl"/></geometry></collision>'
+
+
+def _with_missing_mesh(tmp_path: Path) -> Path:
+    """The probe robot, as a file, with link a's sphere replaced by a mesh that is not there."""
+    text = _probe_xml("box")
+    start = text.index("<collision>", text.index('<link name="la">'))
+    end = text.index("</collision>", start) + len("</collision>")
+    path = tmp_path / "mesh.urdf"
+    path.write_text(text[:start] + PROBE_MESH + text[end:], encoding="utf-8")
+    return path
+
+
+def test_unloadable_collision_mesh_is_a_urdf_error_naming_file_and_link(tmp_path: Path) -> None:
+    path = _with_missing_mesh(tmp_path)
+    robot = FreeFloatingRobot.from_urdf(path, "tip")  # the dynamics need no geometry
+    with pytest.raises(URDFError) as info:
+        Clearance(robot)
+    message = str(info.value)
+    assert "\n" not in message
+    assert str(path) in message and "link 'la'" in message and "meshes/la.stl" in message
