@@ -282,7 +282,9 @@ class FreeFloatingRobot:
         return _check_vec(x, self.n, name)
 
     def summary(self, phi0: np.ndarray | None = None) -> str:
-        """A printable summary: bodies, masses, joints, and cond(H) at ``phi0``."""
+        """A printable summary: bodies, masses, joints; cond(H), σ_min(J*_e) and the clearance
+        (:mod:`ffadapt.collision`) at ``phi0``."""
+        from .collision import Clearance
         from .dynamics import compute_dynamics
 
         lines = [f"robot {self.name!r} from {self.source}"]
@@ -313,6 +315,15 @@ class FreeFloatingRobot:
             f"    cond(H) = {np.linalg.cond(dyn.H):.4g}, "
             f"σ_min(J*_e) = {sv[-1]:.4g}, σ_max(J*_e) = {sv[0]:.4g}"
         )
+        clearance = Clearance(self)  # raises URDFError on collision meshes that do not load
+        distance, pair = clearance.at(q_b)
+        if pair is None:
+            lines.append("    clearance: not defined (no shapes on non-neighbouring bodies)")
+        else:
+            lines.append(
+                f"    clearance = {distance:.4g} m ({pair[0]} - {pair[1]}; "
+                f"{clearance.num_pairs} pairs of shapes on non-neighbouring bodies)"
+            )
         return "\n".join(lines)
 
 

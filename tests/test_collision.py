@@ -12,6 +12,7 @@ import pinocchio as pin
 import pytest
 
 from ffadapt import URDFError, load_paper_chaser, paper
+from ffadapt.cli import main
 from ffadapt.collision import Clearance
 from ffadapt.model import FreeFloatingRobot
 
@@ -165,3 +166,14 @@ def test_unloadable_collision_mesh_is_a_urdf_error_naming_file_and_link(tmp_path
     message = str(info.value)
     assert "\n" not in message
     assert str(path) in message and "link 'la'" in message and "meshes/la.stl" in message
+
+
+def test_model_cli_refuses_an_unloadable_collision_mesh(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _with_missing_mesh(tmp_path)
+    assert main(["model", str(path), "--ee", "tip"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.count("\n") == 1 and err.startswith("ffadapt model: error: "), err
+    assert str(path) in err and "link 'la'" in err and "cannot be loaded" in err
