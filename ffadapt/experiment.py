@@ -92,6 +92,9 @@ def run_comparison(
                 f"{res.steps} steps in {res.wall_time:.1f} s"
                 + ("" if res.complete else f" -- STOPPED: {res.message}")
             )
+            overlap = overlap_warning(label, res.metadata.get("min_clearance"), res.run.clearance)
+            if overlap:
+                log(overlap)
     summary = {
         "scenario": scenario.name,
         "settings": {
@@ -117,6 +120,7 @@ def run_comparison(
                 "steps": r.steps,
                 "wall_time": r.wall_time,
                 **r.metrics,
+                **_clearance_summary(r.metadata.get("min_clearance")),
             }
             for label, r in results.items()
         },
@@ -139,6 +143,32 @@ def run_comparison(
             r,
         )
     return results
+
+
+def overlap_warning(label: str, closest: Any, clearance: np.ndarray) -> str:
+    """One log line when a run's bodies interpenetrate (clearance < 0): the pair and time of
+    the deepest overlap and the share of rows that overlap; "" otherwise. ``closest`` is the
+    run metadata's ``min_clearance``, ``clearance`` the run file's (N,) key."""
+    if not closest or closest.get("distance_m") is None or closest["distance_m"] >= 0.0:
+        return ""
+    a, b = closest["pair"]
+    share = 100.0 * float(np.mean(clearance < 0.0))
+    return (
+        f"  warning: {label}: bodies interpenetrate (contact is not modelled): {a} and {b} "
+        f"by {1e3 * -closest['distance_m']:.1f} mm at t = {closest['t']:.2f} s; "
+        f"overlap in {share:.0f} % of the rows"
+    )
+
+
+def _clearance_summary(closest: Any) -> dict[str, Any]:
+    """summary.json fields of a run's closest approach: ``min_clearance_m`` [m] (negative:
+    the deepest overlap), its pair of links and time [s]; null when undefined."""
+    closest = closest or {}
+    return {
+        "min_clearance_m": closest.get("distance_m"),
+        "min_clearance_pair": closest.get("pair"),
+        "min_clearance_t": closest.get("t"),
+    }
 
 
 def _finite_or_null(x: Any) -> Any:

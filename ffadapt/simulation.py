@@ -617,6 +617,13 @@ def simulate(
         "message": result.message,
         "stop_reason": result.stop_reason,
     }
+    # the clearance rows and the closest approach {"distance_m", "pair", "t"}: a function of
+    # the recorded configurations, whichever backend made the rows
+    from .collision import run_clearance
+
+    arrays["clearance"], metadata["min_clearance"] = run_clearance(
+        scenario.robot, arrays["t"], arrays["base_pose"], arrays["phi"]
+    )
     if extra_metadata:
         metadata.update(extra_metadata)
     arrays["metadata"] = metadata  # type: ignore[assignment]

@@ -177,3 +177,91 @@ def test_model_cli_refuses_an_unloadable_collision_mesh(
     assert out == ""
     assert err.count("\n") == 1 and err.startswith("ffadapt model: error: "), err
     assert str(path) in err and "link 'la'" in err and "cannot be loaded" in err
+
+
+# ---------------------------------------------------------------------- runs
+
+
+def test_a_run_records_its_clearance_and_closest_pair() -> None:
+    """simulate() fills the run file's clearance from the recorded rows (the same numbers as
+    Clearance.along on them) and puts the closest approach into the metadata."""
+    from ffadapt.scenarios import practical_scenario
+    from ffadapt.simulation import simulate
+
+    scenario = practical_scenario()
+    run = simulate(scenario, adapt=True, duration=0.05).run
+    expected, pairs = Clearance(scenario.robot).along(run.base_pose, run.phi)
+    np.testing.assert_array_equal(run.clearance, expected)
+    closest = run.metadata["min_clearance"]
+    k = int(np.argmin(expected))
+    assert closest == {"distance_m": expected[k], "pair": list(pairs[k]), "t": run.t[k]}
+    assert closest["distance_m"] >= 0.02
+
+
+def _overlapping_scenario():
+    """The practical scenario on a chaser whose target box is 3 m long: it reaches into the
+    base from the start."""
+    from ffadapt.scenarios import practical_scenario
+
+    text = paper.CHASER_URDF.read_text(encoding="utf-8")
+    start = text.index("<collision>", text.index('<link name="target">'))
+    end = text.index("</collision>", start) + len("</collision>")
+    big = '<collision><geometry><box size="3 3 3"/></geometry></collision>'
+    robot = FreeFloatingRobot.from_string(
+        text[:start] + big + text[end:], "ee", base_link="base", target_link="target"
+    )
+    return practical_scenario(robot=robot)
+
+
+def test_an_interpenetrating_run_is_reported_in_the_summary_and_the_log(tmp_path: Path) -> None:
+    import json
+
+    from ffadapt.experiment import run_comparison
+
+    lines: list[str] = []
+    run_comparison(_overlapping_scenario(), tmp_path / "o", duration=0.02, log=lines.append)
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    warnings = [s for s in lines if "interpenetrate" in s]
+    assert len(warnings) == 2  # one line per run
+    for label in ("adaptive", "non_adaptive"):
+        entry = summary["runs"][label]
+        assert entry["min_clearance_m"] < 0
+        assert entry["min_clearance_pair"] == ["base", "target"]
+        assert entry["min_clearance_t"] == pytest.approx(0.0, abs=0.02)
+        line = next(s for s in warnings if f" {label}:" in s)
+        assert "base and target" in line and "t = " in line and "100 % of the rows" in line
+
+
+def test_a_clear_run_logs_no_overlap_and_reports_its_clearance(tmp_path: Path) -> None:
+    import json
+
+    from ffadapt.experiment import run_comparison
+    from ffadapt.scenarios import practical_scenario
+
+    lines: list[str] = []
+    run_comparison(practical_scenario(), tmp_path / "c", duration=0.02, log=lines.append)
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert not [s for s in lines if "interpenetrate" in s]
+    for entry in summary["runs"].values():
+        assert entry["min_clearance_m"] >= 0.02 and len(entry["min_clearance_pair"]) == 2
+
+
+def test_a_run_of_a_robot_whose_meshes_do_not_load_keeps_going_without_clearance(
+    tmp_path: Path,
+) -> None:
+    """simulate() warns and records NaN rather than losing the run."""
+    from ffadapt.collision import ClearanceWarning
+    from ffadapt.scenarios import practical_scenario
+    from ffadapt.simulation import simulate
+
+    text = paper.CHASER_URDF.read_text(encoding="utf-8")
+    start = text.index("<collision>", text.index('<link name="link3">'))
+    end = text.index("</collision>", start) + len("</collision>")
+    path = tmp_path / "mesh.urdf"
+    mesh = '<collision><geometry><mesh filename="meshes/link3.stl"/></geometry></collision>'
+    path.write_text(text[:start] + mesh + text[end:], encoding="utf-8")
+    robot = FreeFloatingRobot.from_urdf(path, "ee", target_link="target")
+    with pytest.warns(ClearanceWarning, match="link3"):
+        res = simulate(practical_scenario(robot=robot), adapt=False, duration=0.02)
+    assert res.complete and np.isnan(res.run.clearance).all()
+    assert res.run.metadata["min_clearance"] == {"distance_m": None, "pair": None, "t": None}
