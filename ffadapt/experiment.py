@@ -1,5 +1,6 @@
-"""The paper's experiment: adaptive against non-adaptive from the same start, written as a
-run directory (``robot.urdf``, ``adaptive/`` and ``non_adaptive/`` run files,
+"""The paper's experiment: adaptive against non-adaptive from the same start (and, where a
+scenario asks for it, the acceleration-based rival), written as a run directory
+(``robot.urdf``, one run file per controller in ``adaptive/``, ``non_adaptive/``, ...,
 ``summary.json`` and Figs. 4-6)."""
 
 from __future__ import annotations
@@ -24,9 +25,6 @@ from .simulation import (
     simulate,
 )
 from .validation import finite_or_null
-
-#: run labels and whether the controller adapts
-RUNS = {"adaptive": True, "non_adaptive": False}
 
 
 def prepare_output(out: str | Path, force: bool) -> Path:
@@ -65,7 +63,8 @@ def run_comparison(
     Args:
         scenario: the scenario.
         out: output directory (created; an existing non-empty one needs ``force``).
-        adapt: ``"both"``, ``"on"`` or ``"off"``.
+        adapt: ``"both"`` (every run of ``scenario.runs``), ``"on"`` (the adaptive run
+            only) or ``"off"`` (the non-adaptive one only).
         fmt: figure format (png, pdf, svg).
         settings: passed to :func:`ffadapt.simulation.simulate` (duration, dt, mode, ...).
 
@@ -74,6 +73,7 @@ def run_comparison(
     """
     if adapt not in ("both", "on", "off"):
         raise ConfigError(f"adapt must be both, on or off, got {adapt!r}")
+    user_metadata = dict(settings.pop("extra_metadata", None) or {})
     if fmt not in ("png", "pdf", "svg"):
         raise ConfigError(f"figure format must be png, pdf or svg, got {fmt!r}")
     duration, dt, mode, rate = resolve_settings(
@@ -82,14 +82,26 @@ def run_comparison(
     spacing = row_spacing(scenario, dt, mode, rate, settings.get("record_dt"))
     check_recording(duration, spacing or (dt if rate is None else 1.0 / rate))
     out = prepare_output(out, force)
-    labels = [k for k, on in RUNS.items() if adapt == "both" or (adapt == "on") == on]
+    labels = [
+        k
+        for k in scenario.runs
+        if adapt == "both"
+        or (adapt == "on" and k == "adaptive")
+        or (adapt == "off" and k == "non_adaptive")
+    ]
+    if not labels:
+        raise ConfigError(f"--adapt {adapt}: scenario {scenario.name!r} has no such run")
     (out / "robot.urdf").write_text(scenario.true_urdf_xml(), encoding="utf-8")
     results: dict[str, SimulationResult] = {}
     t0 = time.perf_counter()
     for label in labels:
         if log:
             log(f"simulating {label} ...")
-        res = simulate(scenario, adapt=RUNS[label], progress=progress, **settings)
+        controller = scenario.make_controller(label, rate)
+        extra = {**user_metadata, "run": label}
+        res = simulate(
+            scenario, controller=controller, progress=progress, extra_metadata=extra, **settings
+        )
         (out / label).mkdir(exist_ok=True)
         save_run(out / label / RUN_FILE_NAME, res.run)
         results[label] = res
@@ -132,6 +144,8 @@ def run_comparison(
                 "wall_time": r.wall_time,
                 **r.metrics,
                 **_clearance_summary(r.metadata.get("min_clearance")),
+                "saturated_samples": r.saturated_samples,
+                "final_scaled_parameter_errors": _scaled_errors(r),
             }
             for label, r in results.items()
         },
@@ -177,6 +191,18 @@ def overlap_warning(label: str, closest: Any, clearance: np.ndarray) -> str:
         f"by {1e3 * -closest['distance_m']:.1f} mm at t = {closest['t']:.2f} s; "
         f"overlap in {share:.0f} % of the rows"
     )
+
+
+def _scaled_errors(r: SimulationResult) -> dict[str, float] | None:
+    """Per parameter, the final estimate's error in units of its scale
+    (:func:`ffadapt.excitation.scaled_parameter_errors`); None without estimates."""
+    from .excitation import scaled_parameter_errors
+
+    run = r.run
+    if not run.num_samples or not np.all(np.isfinite(run.a_hat[-1])):
+        return None
+    errors = scaled_parameter_errors(run.a_hat[-1], run.a_true)
+    return {str(name): float(e) for name, e in zip(run.param_names, errors)}
 
 
 def _clearance_summary(closest: Any) -> dict[str, Any]:

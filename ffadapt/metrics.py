@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .excitation import weighted_parameter_error
 from .parameters import dynamic_to_physical
 
 
@@ -34,7 +35,10 @@ def summarize(arrays: Mapping[str, np.ndarray], last: float = 1.0) -> dict[str, 
 
     Keys: ``rms_position_error``, ``final_position_error``, ``max_position_error``,
     ``final_second_rms_position_error`` (over the last ``last`` seconds) [m];
-    the same for the orientation [rad]; ``final_{base,target}_{mass,Ixx,Iyy,Izz}_error``
+    the same for the orientation [rad]; ``final_weighted_parameter_error`` (RMS of the
+    errors in units of each parameter's scale, :mod:`ffadapt.excitation`);
+    ``excitation_mean`` and ``excitation_final`` (the run's excitation measure: mean over
+    the rows where defined, and last); ``final_{base,target}_{mass,Ixx,Iyy,Izz}_error``
     (estimate minus truth at the end; inertias about the link frame origin, the geometric
     centre) [kg, kg m^2]; ``final_parameter_error`` (|a_hat - a| / |a|); ``max_joint_rate``
     [rad/s]; ``max_momentum`` (norm of the world momentum, linear and angular) and
@@ -62,6 +66,12 @@ def summarize(arrays: Mapping[str, np.ndarray], last: float = 1.0) -> dict[str, 
         _, c_tru, _ = dynamic_to_physical(tru)
         out[f"final_{body}_com_error"] = float(np.linalg.norm(c_est - c_tru))
     out["final_parameter_error"] = float(np.linalg.norm(final - a_true) / np.linalg.norm(a_true))
+    # each parameter in units of its scale (kg, kg m, kg m^2 made comparable)
+    out["final_weighted_parameter_error"] = weighted_parameter_error(final, a_true)
+    ex = np.asarray(arrays.get("excitation", np.zeros(0)))
+    defined = ex[np.isfinite(ex)] if ex.size else ex
+    out["excitation_mean"] = float(defined.mean()) if defined.size else float("nan")
+    out["excitation_final"] = float(ex[-1]) if ex.size else float("nan")
     out["max_joint_rate"] = (
         float(np.abs(arrays["dphi"]).max()) if arrays["dphi"].size else float("nan")
     )

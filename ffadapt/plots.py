@@ -22,6 +22,12 @@ STYLE = {
     "desired": {"color": "tab:red", "lw": 1.5, "label": "desired"},
     "adaptive": {"color": "tab:blue", "lw": 1.2, "label": "adaptive"},
     "non_adaptive": {"color": "tab:green", "lw": 1.2, "ls": "--", "label": "non-adaptive"},
+    "acceleration_based": {
+        "color": "tab:purple",
+        "lw": 1.2,
+        "ls": "-.",
+        "label": "acceleration-based",
+    },
 }
 
 

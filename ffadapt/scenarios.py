@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from . import paper
 from .actuators import ActuatorModel
+from .controllers.acceleration_based import AccelerationBasedController
 from .controllers.adaptive import AdaptiveController
 from .exceptions import ConfigError
 from .gains import GAIN_SETS, Gains
@@ -30,7 +31,11 @@ from .model import FreeFloatingRobot
 from .parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
 from .regressor import Regressor
 from .sensors import SensorNoise
-from .trajectory import InclinedCircle
+from .trajectory import Excitation, InclinedCircle
+
+#: the runs a comparison may hold: the paper's adaptive controller, the acceleration-based
+#: rival (:mod:`ffadapt.controllers.acceleration_based`) and the non-adaptive baseline
+RUN_LABELS = ("adaptive", "acceleration_based", "non_adaptive")
 
 
 def planned_parameters(a_true: np.ndarray, true_base_ratio: float = 0.8) -> np.ndarray:
@@ -72,6 +77,8 @@ class Scenario:
             (:class:`~ffadapt.actuators.ActuatorModel`); None: the command as it is.
         excitation_window: window of the run file's excitation measure [s]
             (:mod:`ffadapt.excitation`).
+        runs: the controllers ``ffadapt simulate`` compares, by label
+            (:data:`RUN_LABELS`, :meth:`Scenario.make_controller`).
     """
 
     name: str
@@ -95,6 +102,7 @@ class Scenario:
     sensor_seed: int = 0
     actuators: ActuatorModel | None = None
     excitation_window: float = 5.0
+    runs: tuple[str, ...] = ("adaptive", "non_adaptive")
     regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
@@ -147,6 +155,32 @@ class Scenario:
             regressor=self.regressor,
             **options,  # type: ignore[arg-type]
         )
+
+    def make_controller(
+        self, label: str, control_rate: float | None = None
+    ) -> AdaptiveController | AccelerationBasedController:
+        """The controller of a comparison's run ``label`` (:data:`RUN_LABELS`): the paper's
+        adaptive one, its non-adaptive baseline, or the acceleration-based rival (sampled
+        mode: it needs the control rate [Hz], default the scenario's)."""
+        if label == "adaptive":
+            return self.controller(adapt=True)
+        if label == "non_adaptive":
+            return self.controller(adapt=False)
+        if label == "acceleration_based":
+            rate = self.control_rate if control_rate is None else control_rate
+            if rate is None:
+                raise ConfigError(
+                    "the acceleration-based controller needs sampled mode and a control rate"
+                )
+            saturating = self.actuators is not None and self.actuators.saturate
+            return AccelerationBasedController(
+                self.robot, self.gains, self.a_nominal, control_period=1.0 / rate,
+                effort_limits=self.robot.limits.effort if saturating else None,
+                reading=self.reading, dls_damping=self.dls_damping,
+                nullspace_gain=self.nullspace_gain, centering_gain=self.centering_gain,
+                regressor=self.regressor,
+            )  # fmt: skip
+        raise ConfigError(f"unknown run {label!r}; known: {RUN_LABELS}")
 
     def true_urdf_xml(self) -> str:
         """The base-rooted URDF with the uncertain links' inertials set to ``a_true``."""
@@ -305,6 +339,35 @@ def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
     return sc.replace(name="random-target", a_true=a_true)
 
 
+def paper_noisy_scenario(**options: Any) -> Scenario:
+    """The paper's claim on a robot's sensing and actuation: :func:`practical_scenario`
+    sampled at 1 kHz (the printed orientation gain of 3000 1/s cannot be realised at that
+    rate) with the servicer's sensors (:meth:`SensorNoise.servicer`: noise, gyro bias drift,
+    18-bit encoders, one period of latency), joint torques saturating at the URDF effort
+    limits, and three runs: the paper's adaptive controller, the acceleration-based rival
+    and the non-adaptive baseline."""
+    options.setdefault("mode", "sampled")
+    options.setdefault("control_rate", 1000.0)
+    return practical_scenario(**options).replace(
+        name="paper-noisy",
+        sensors=SensorNoise.servicer(),
+        actuators=ActuatorModel(saturate=True),
+        runs=RUN_LABELS,
+    )
+
+
+#: the excitation of ``paper-excited``: 3 cm of radius at 0.1 Hz, 0.05 rad about each axis of
+#: the end-effector at 0.11, 0.17 and 0.23 Hz (incommensurate, so that the directions mix)
+PAPER_EXCITATION = Excitation(0.03, 0.1, (0.05, 0.05, 0.05), (0.11, 0.17, 0.23), ramp=2.0)
+
+
+def paper_excited_scenario(**options: Any) -> Scenario:
+    """:func:`paper_scenario` (every printed number) with :data:`PAPER_EXCITATION`
+    superposed on the circle (persistent excitation, §IV's closing remark)."""
+    sc = paper_scenario(**options)
+    return sc.replace(name="paper-excited", circle={**sc.circle, "excitation": PAPER_EXCITATION})
+
+
 #: registry of named scenarios: name -> factory(**options) -> Scenario
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "paper": paper_scenario,
@@ -312,6 +375,8 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "practical-fast-adaptation": practical_fast_adaptation_scenario,
     "practical-sampled": practical_sampled_scenario,
     "random-target": random_target_scenario,
+    "paper-noisy": paper_noisy_scenario,
+    "paper-excited": paper_excited_scenario,
 }
 
 

@@ -53,7 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--adapt",
         choices=("both", "on", "off"),
         default="both",
-        help="run the adaptive controller, the non-adaptive one, or both (default)",
+        help="run every controller of the scenario (both, the default: adaptive and "
+        "non-adaptive, and the acceleration-based one where the scenario has it), only the "
+        "adaptive one (on) or only the non-adaptive one (off)",
     )
     p.add_argument(
         "--out", default=None, metavar="DIR", help="output directory (default: runs/<scenario>)"
