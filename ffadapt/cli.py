@@ -13,6 +13,7 @@ import signal
 import sys
 import threading
 from collections.abc import Sequence
+from typing import NoReturn
 
 from . import __version__
 from .exceptions import FFAdaptError, Interrupted
@@ -21,13 +22,22 @@ from .exceptions import FFAdaptError, Interrupted
 SUBCOMMANDS = ("model", "simulate", "replay", "bench", "sweep")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``PROG: error: ...``, the usage left
+    to ``--help``) and exit code 2, like every other bad input."""
+
+    def error(self, message: str) -> NoReturn:
+        first = message.splitlines()[0] if message else "bad arguments"
+        self.exit(2, f"{self.prog}: error: {first} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ffadapt",
         description="Adaptive control of a free-floating space robot (inverted chain approach).",
     )
     parser.add_argument("--version", action="version", version=f"ffadapt {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
         try:
             module = importlib.import_module(f".commands.{name}", __package__)
@@ -63,6 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
+        print("ffadapt: error: no command given (see ffadapt --help)", file=sys.stderr)
         return 2
     previous = None
     if threading.current_thread() is threading.main_thread():

@@ -6,12 +6,14 @@ and create their own Pinocchio ``Data`` where they need one.
 
 from __future__ import annotations
 
+import os
 import sysconfig
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import settings
 
 from ffadapt import FreeFloatingRobot, load_paper_chaser
 from ffadapt import urdf as U
@@ -19,6 +21,12 @@ from ffadapt import urdf as U
 #: example-robot-data (a dependency of ffadapt) ships its URDFs under the cmeel prefix; its
 #: 6.x wheel has no Python module to ask for the path, so look in site-packages
 PANDA_URDF_SUFFIX = "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"
+
+# Hypothesis profiles (tests/test_fuzz.py): "ci", the default, derandomised so that every run
+# sees the same examples; "dev" (HYPOTHESIS_PROFILE=dev) randomised with ten times as many
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+settings.register_profile("dev", deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 #: the panda chaser's end-effector: the tool centre point of the hand
 PANDA_EE = "panda_hand_tcp"
