@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .model import FreeFloatingRobot, _check_vec
+from .validation import check_type
 
 
 @dataclass
@@ -78,6 +79,7 @@ def compute_dynamics(
         model, data: another Pinocchio model of the same structure (e.g. with estimated
             inertias) and its data.
     """
+    check_type(robot, FreeFloatingRobot, "robot")
     m = robot.inverted_model if model is None else model
     d = (robot.inverted_data if model is None else m.createData()) if data is None else data
     q = _check_vec(q, m.nq, "q")

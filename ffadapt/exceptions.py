@@ -8,7 +8,13 @@ from __future__ import annotations
 
 
 class FFAdaptError(Exception):
-    """Base class of all ffadapt errors."""
+    """Base class of all ffadapt errors. The message is one line: any line breaks in it
+    (e.g. from the repr of an array the caller passed) are folded into spaces."""
+
+    def __init__(self, *args: object) -> None:
+        if args and isinstance(args[0], str) and ("\n" in args[0] or "\r" in args[0]):
+            args = (" ".join(args[0].split()), *args[1:])
+        super().__init__(*args)
 
 
 class URDFError(FFAdaptError):

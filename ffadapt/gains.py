@@ -15,7 +15,10 @@ PAPER_GAMMA_INV_TARGET = (1e3, 0.1, 0.1, 0.1, 5e3, 5e3, 5e3, 5e-4, 5e-4, 5e-4)
 
 
 def _spd(name: str, M: np.ndarray, size: int, allow_zero: bool = False) -> np.ndarray:
-    M = np.asarray(M, dtype=float)
+    try:
+        M = np.asarray(M, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise GainError(name, f"not a matrix or diagonal of numbers ({e})") from e
     if M.ndim == 1:
         M = np.diag(M)
     if M.shape != (size, size):

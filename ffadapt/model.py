@@ -26,7 +26,7 @@ import yourdfpy
 from . import urdf as U
 from ._capture import native_stderr
 from .exceptions import ModelError, StateError, URDFError
-from .validation import check_vector
+from .validation import brief, check_vector
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
@@ -93,7 +93,7 @@ class FreeFloatingRobot:
             ("target_link", target_link),
         ):
             if value is not None and not isinstance(value, str):
-                raise URDFError(source, f"{arg} must be a link name, got {value!r}")
+                raise URDFError(source, f"{arg} must be a link name, got {brief(value)}")
         U.validate_structure(urdf, source)
         U.validate_inertials(urdf, source)
         with warnings.catch_warnings(record=True) as caught:

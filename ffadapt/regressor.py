@@ -54,6 +54,7 @@ import pinocchio as pin
 
 from .model import FreeFloatingRobot
 from .parameters import link_parameters, spatial_inertia_matrix, transform_matrix
+from .validation import check_type
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,7 @@ class Regressor:
     """
 
     def __init__(self, robot: FreeFloatingRobot, uncertain_links: tuple[str, ...] | None = None):
+        check_type(robot, FreeFloatingRobot, "robot")
         if uncertain_links is None:
             if robot.target_link is None:
                 uncertain_links = (robot.base_link,)

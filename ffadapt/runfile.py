@@ -183,6 +183,8 @@ class Run:
         Raises:
             RunFileError: naming ``source`` and the key that is wrong.
         """
+        if not isinstance(data, Mapping):
+            raise RunFileError(source, f"expected a mapping of arrays, got {type(data).__name__}")
         return cls(**_validate(data, str(source)))
 
     # ------------------------------------------------------------------ conveniences
@@ -249,7 +251,11 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
     Raises:
         RunFileError: the data does not validate (nothing is written), or the write failed.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise RunFileError("<run>", f"expected a path, got {type(path).__name__}")
     path = Path(path)
+    if not isinstance(run, (Run, Mapping)):
+        raise RunFileError(path, f"expected a Run or a mapping of arrays, got {type(run).__name__}")
     data = run.to_arrays() if isinstance(run, Run) else dict(run)
     valid = _validate(data, str(path))
     arrays = {key: valid[key] for key in (*KEYS, *OPTIONAL_KEYS) if key in valid}
@@ -275,7 +281,7 @@ def load_run(path: str | os.PathLike[str]) -> Run:
             a wrong dtype, shape or value; the message names the key.
     """
     if not isinstance(path, (str, os.PathLike)):
-        raise RunFileError(repr(path), f"expected a path, got {type(path).__name__}")
+        raise RunFileError("<run>", f"expected a path, got {type(path).__name__}")
     path = Path(path)
     if not path.is_file():
         raise RunFileError(path, "no such file" if not path.exists() else "not a file")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,7 @@ from .parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
 from .regressor import Regressor
 from .sensors import SensorNoise
 from .trajectory import Excitation, InclinedCircle
+from .validation import brief, check_type, check_vector, real
 
 #: the runs a comparison may hold: the paper's adaptive controller, the acceleration-based
 #: rival (:mod:`ffadapt.controllers.acceleration_based`) and the non-adaptive baseline
@@ -106,11 +108,57 @@ class Scenario:
     regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
+        """Check every field where it enters (a scenario made or changed with bad values is
+        refused with a :class:`ConfigError` naming the field)."""
+        check_type(self.name, str, "scenario name")
+        check_type(self.robot, FreeFloatingRobot, "robot")
+        check_type(self.gains, Gains, "gains")
+        n, p = self.robot.n, 10 * (2 if self.robot.target_link else 1)
+        for field_name, size in (("phi0", n), ("base_pose0", 7), ("a_true", p), ("a_nominal", p)):
+            object.__setattr__(
+                self, field_name, check_vector(getattr(self, field_name), size, field_name)
+            )
+        q = self.base_pose0[3:]
+        if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
+            raise ConfigError(f"base_pose0: quaternion (x y z w) has norm {np.linalg.norm(q):.6g}")
+        check_type(self.circle, dict, "circle")
+        for field_name in ("duration", "dt", "dls_damping", "nullspace_gain", "centering_gain",
+                           "excitation_window"):  # fmt: skip
+            value = real(getattr(self, field_name), field_name)
+            positive = field_name in ("duration", "dt", "excitation_window")
+            if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+                raise ConfigError(f"{field_name} = {value!r}: expected a finite number "
+                                  + ("> 0" if positive else ">= 0"))  # fmt: skip
+        for field_name in ("control_rate", "record_dt"):
+            value = getattr(self, field_name)
+            if value is not None and not (math.isfinite(real(value, field_name)) and value > 0):
+                raise ConfigError(f"{field_name} = {value!r}: expected a positive number or None")
+        if self.mode not in ("continuous", "sampled"):
+            raise ConfigError(f"mode = {self.mode!r}: expected continuous or sampled")
+        if self.reading not in ("exact", "printed"):
+            raise ConfigError(f"reading = {self.reading!r}: expected exact or printed")
+        if self.sensors is not None:
+            check_type(self.sensors, SensorNoise, "sensors")
+        if self.actuators is not None:
+            check_type(self.actuators, ActuatorModel, "actuators")
+        if (
+            isinstance(self.sensor_seed, bool)
+            or not isinstance(self.sensor_seed, int)
+            or self.sensor_seed < 0
+        ):
+            raise ConfigError(f"sensor_seed = {self.sensor_seed!r}: expected a whole number >= 0")
+        check_type(self.runs, tuple, "runs")
+        unknown = [r for r in self.runs if r not in RUN_LABELS]
+        if not self.runs or unknown:
+            raise ConfigError(f"runs = {self.runs!r}: expected labels from {RUN_LABELS}")
         if self.regressor is None:
             object.__setattr__(self, "regressor", Regressor(self.robot))
 
     def replace(self, **changes: object) -> Scenario:
-        """A copy with some fields changed (``dataclasses.replace``)."""
+        """A copy with some fields changed (``dataclasses.replace``; checked as a new one)."""
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise ConfigError(f"scenario has no field(s) {unknown}")
         return dataclasses.replace(self, **changes)
 
     def with_parameters(
@@ -118,9 +166,9 @@ class Scenario:
     ) -> Scenario:
         """A copy with other true and/or planned parameters."""
         return self.replace(
-            a_true=self.a_true if a_true is None else np.asarray(a_true, dtype=float),
-            a_nominal=self.a_nominal if a_nominal is None else np.asarray(a_nominal, dtype=float),
-        )
+            a_true=self.a_true if a_true is None else a_true,
+            a_nominal=self.a_nominal if a_nominal is None else a_nominal,
+        )  # checked as vectors by __post_init__
 
     # ------------------------------------------------------------------ derived
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -382,6 +430,9 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
 
 def get_scenario(name: str = "paper", **options: object) -> Scenario:
     """A named scenario (see :data:`SCENARIOS`)."""
-    if name not in SCENARIOS:
-        raise ConfigError(f"unknown scenario {name!r}; known: {sorted(SCENARIOS)}")
-    return SCENARIOS[name](**options)
+    if not isinstance(name, str) or name not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {brief(name)}; known: {sorted(SCENARIOS)}")
+    try:
+        return SCENARIOS[name](**options)
+    except TypeError as e:  # an option the factory does not take
+        raise ConfigError(f"scenario {name!r}: {e}") from e

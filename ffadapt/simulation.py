@@ -40,6 +40,7 @@ from .exceptions import ConfigError, SimulationDiverged, SingularityError
 from .exceptions import FFAdaptError as FFAdaptErrorBase
 from .model import FreeFloatingRobot
 from .sensors import SensorModel, SensorNoise
+from .validation import brief, check_type, real
 
 MODES = ("continuous", "sampled")
 
@@ -109,8 +110,11 @@ def check_settings(
     Raises:
         ConfigError: naming the bad setting.
     """
-    if mode not in MODES:
-        raise ConfigError(f"mode {mode!r} is not one of {MODES}")
+    if not isinstance(mode, str) or mode not in MODES:
+        raise ConfigError(f"mode {brief(mode)} is not one of {MODES}")
+    dt = real(dt, "dt")
+    duration = None if duration is None else real(duration, "duration")
+    control_rate = None if control_rate is None else real(control_rate, "control_rate")
     if not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt must be a positive number of seconds, got {dt}")
     if duration is not None:
@@ -210,6 +214,15 @@ class Simulator:
         actuators: ActuatorModel | None = None,
     ) -> None:
         self.substeps = check_settings(dt, mode, control_rate)
+        check_type(robot, FreeFloatingRobot, "robot")
+        check_type(plant_model, pin.Model, "plant_model")
+        check_type(controller, Controller, "controller")
+        if not callable(trajectory):
+            raise ConfigError(f"trajectory: expected a function of time, got {trajectory!r:.60}")
+        if sensors is not None:
+            check_type(sensors, SensorNoise, "sensors")
+        if actuators is not None:
+            check_type(actuators, ActuatorModel, "actuators")
         if sensors is not None and mode != "sampled":
             raise ConfigError(
                 "a sensor model needs sampled mode (the controller measures once per sample)"
@@ -234,6 +247,9 @@ class Simulator:
         if record_dt is None:
             self.record_every = 1
         else:
+            record_dt = real(record_dt, "record_dt")
+            if not (math.isfinite(record_dt) and record_dt > 0):
+                raise ConfigError(f"record_dt = {record_dt:g} s must be a positive number")
             r = record_dt / base
             if abs(r - round(r)) > 1e-6 * max(1.0, r) or round(r) < 1:
                 raise ConfigError(f"record_dt = {record_dt:g} s is not a multiple of {base:g} s")
@@ -654,6 +670,8 @@ def resolve_settings(
     dt = scenario.dt if dt is None else dt
     duration = scenario.duration if duration is None else duration
     control_rate = scenario.control_rate if control_rate is None else control_rate
+    if not isinstance(mode, str) or mode not in MODES:
+        raise ConfigError(f"mode {brief(mode)} is not one of {MODES}")
     if mode == "continuous":
         control_rate = None
     elif control_rate is None:
@@ -690,8 +708,14 @@ def simulate(
     from . import __version__
     from .metrics import summarize
     from .runfile import Run
+    from .scenarios import Scenario
 
-    ctrl = scenario.controller(adapt=adapt) if controller is None else controller
+    check_type(scenario, Scenario, "scenario")
+    if controller is not None:
+        check_type(controller, Controller, "controller")
+    if not isinstance(adapt, (bool, np.bool_)):
+        raise ConfigError(f"adapt: expected True or False, got {brief(adapt)}")
+    ctrl = scenario.controller(adapt=bool(adapt)) if controller is None else controller
     duration, dt, mode, control_rate = resolve_settings(scenario, duration, dt, mode, control_rate)
     record_dt = row_spacing(scenario, dt, mode, control_rate, record_dt)
     sensors, actuators, sensor_seed = scenario.sensors, scenario.actuators, scenario.sensor_seed

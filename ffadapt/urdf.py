@@ -68,9 +68,7 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
         URDFError: missing file or malformed XML, naming the file.
     """
     if not isinstance(source, (str, Path)):
-        raise URDFError(
-            repr(source), f"expected a path or an XML string, got {type(source).__name__}"
-        )
+        raise URDFError("<urdf>", f"expected a path or an XML string, got {type(source).__name__}")
     name = "<string>" if is_string else str(source)
     if not is_string:
         path = Path(source)

@@ -3,6 +3,8 @@
 * :func:`check_vector`: a state, reference or parameter vector as a float array of the
   expected size with finite entries, else :class:`~ffadapt.exceptions.StateError` naming it.
 * :func:`finite_or_null`: figures made ready for strict JSON (NaN and ±inf as ``null``).
+* :func:`check_type` and :func:`real`: arguments of public functions, refused with a
+  :class:`~ffadapt.exceptions.ConfigError` naming them instead of failing deeper inside.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import StateError
+from .exceptions import ConfigError, StateError
 
 
 def check_vector(x: Any, size: int, name: str) -> np.ndarray:
@@ -26,7 +28,10 @@ def check_vector(x: Any, size: int, name: str) -> np.ndarray:
     Raises:
         StateError: ``x`` has another shape, or a NaN or infinite entry.
     """
-    a = np.asarray(x, dtype=float)
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise StateError(name, f"not a vector of numbers ({type(x).__name__})") from e
     if a.shape != (size,):
         raise StateError(name, f"shape {a.shape} but expected ({size},)")
     if not np.all(np.isfinite(a)):
@@ -51,3 +56,27 @@ def finite_or_null(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
+
+
+def brief(x: Any, width: int = 60) -> str:
+    """A one-line ``repr`` of ``x`` of at most ``width`` characters, for messages."""
+    text = " ".join(repr(x).split())
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def check_type(x: Any, types: type | tuple[type, ...], name: str) -> Any:
+    """``x`` if it is an instance of ``types``, else :class:`ConfigError` naming ``name``."""
+    if not isinstance(x, types):
+        expected = (
+            " or ".join(t.__name__ for t in types) if isinstance(types, tuple) else types.__name__
+        )
+        raise ConfigError(f"{name}: expected {expected}, got {type(x).__name__} {brief(x)}")
+    return x
+
+
+def real(x: Any, name: str) -> float:
+    """``x`` as a float (a real number, not a bool or a string), else :class:`ConfigError`;
+    NaN and infinities pass (callers check ranges)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{name}: expected a number, got {type(x).__name__} {brief(x)}")
+    return float(x)

@@ -39,6 +39,7 @@ from ..gains import Gains
 from ..model import FreeFloatingRobot
 from ..orientation import error_and_rate
 from ..regressor import Regressor
+from ..validation import check_type, real
 from .base import Controller, ControlOutput, Measurement, Reference
 
 READINGS = ("exact", "printed")
@@ -50,7 +51,10 @@ def _check(x: np.ndarray, size: int, name: str) -> tuple[np.ndarray, list[float]
     :func:`ffadapt.validation.check_vector` with the same errors, kept apart because it is
     on the controller's hot path: it also returns the list, and is about five times faster.
     """
-    a = np.asarray(x, dtype=float)
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise StateError(name, f"not a vector of numbers ({type(x).__name__})") from e
     if a.shape != (size,):
         raise StateError(name, f"shape {a.shape} but expected ({size},)")
     values = a.tolist()
@@ -119,8 +123,13 @@ class AdaptiveController(Controller):
         centering_gain: float = 0.0,
         regressor: Regressor | None = None,
     ) -> None:
+        check_type(robot, FreeFloatingRobot, "robot")
+        check_type(gains, Gains, "gains")
         if reading not in READINGS:
             raise StateError("reading", f"{reading!r} is not one of {READINGS}")
+        dls_damping = real(dls_damping, "dls_damping")
+        nullspace_gain = real(nullspace_gain, "nullspace_gain")
+        centering_gain = real(centering_gain, "centering_gain")
         if not (np.isfinite(dls_damping) and dls_damping >= 0.0):
             raise StateError("dls_damping", f"{dls_damping} must be finite and >= 0")
         if not (np.isfinite(nullspace_gain) and nullspace_gain >= 0.0):
@@ -242,6 +251,8 @@ class AdaptiveController(Controller):
 
     # ------------------------------------------------------------------ pieces
     def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray, list[float], list[float]]:
+        if not isinstance(m, Measurement):
+            raise StateError("measurement", f"expected a Measurement, got {type(m).__name__}")
         q, qv = _check(m.q, 7 + self.n, "measurement.q")
         v, vv = _check(m.v, 6 + self.n, "measurement.v")
         _check_quat(qv[3:7], "measurement.q[3:7]")
@@ -276,6 +287,8 @@ class AdaptiveController(Controller):
         (``Λ s_w = Λ (twist_d + K_v x_tilde - xdot_w)``), then each 3-block is rotated by
         ``R^T`` and ``etadot_L`` gets ``- omega_L x eta_L``.
         """
+        if not isinstance(ref, Reference):
+            raise StateError("reference", f"expected a Reference, got {type(ref).__name__}")
         pv = _check(ref.pose, 7, "reference.pose")[1]
         _check_quat(pv[3:], "reference.pose[3:7]")
         td = _check(ref.twist, 6, "reference.twist")[1]
