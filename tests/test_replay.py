@@ -246,6 +246,43 @@ def test_animation_poses_match_pinocchio(comparison: Path, server: R.MeshcatServ
     assert seg.frames == [0.0, pytest.approx(tr.times[b]), pytest.approx(scene.duration)]
 
 
+def test_interpenetrating_bodies_are_drawn_red_while_they_overlap(
+    tmp_path: Path, server: R.MeshcatServer, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Rows whose clearance is negative show the overlapping bodies' collision shapes in
+    red, posed as the bodies, visible in exactly those frames; the legend says so. (The
+    synthetic run's bodies do not overlap: the collision check is told they do between
+    t = 1 s and t = 2 s.)"""
+    from ffadapt.collision import Clearance
+
+    shutil.copy(CHASER_URDF, tmp_path / "robot.urdf")
+    run = synthetic_run(3.0, 0.05)
+    overlap = (run["t"] >= 1.0) & (run["t"] <= 2.0)
+    run["clearance"] = np.where(overlap, -0.1, 0.3)
+    (tmp_path / "adaptive").mkdir()
+    save_run(tmp_path / "adaptive" / "trajectory.npz", run)
+    monkeypatch.setattr(
+        Clearance, "below", lambda self, q, threshold=0.0: [("base", "target", -0.1)]
+    )
+    runs = R.find_runs(tmp_path)
+    scene = R.ReplayScene(server.visualizer(), runs, stride=1)
+    tr = scene.tracks[0]
+    assert tr.overlap is not None and tr.overlap.objects  # the base's and the target's boxes
+    anim = scene.animation()
+    clips = {path.lower(): clip for path, clip in anim.clips.items()}
+    for j in tr.overlap.objects:
+        clip = clips[f"/meshcat/adaptive/overlap/{j}"]
+        visible = np.array(clip.tracks["visible"].values)
+        np.testing.assert_array_equal(visible[: len(tr.frames)], overlap[tr.frames])
+        # posed as the body: the base's box at the base pose (its frame is the box centre)
+        link = tr.overlap.clearance.links[j]
+        if link == "base":
+            np.testing.assert_allclose(clip.tracks["position"].values[0], run["base_pose"][0, :3],
+                                       atol=1e-12)  # fmt: skip
+    page = R.write_html(runs, tmp_path / "r.html").read_text()
+    assert "bodies interpenetrating (contact is not modelled)" in page
+
+
 def test_shorter_run_holds_its_last_pose(tmp_path: Path, server: R.MeshcatServer) -> None:
     shutil.copy(CHASER_URDF, tmp_path / "robot.urdf")
     for name, duration in (("adaptive", 2.0), ("non_adaptive", 1.0)):

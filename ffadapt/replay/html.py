@@ -11,7 +11,7 @@ from pathlib import Path
 from ..exceptions import ConfigError
 from ..outputs import check_output_file
 from .inputs import ReplayRun
-from .scene import DESIRED_COLOUR, ReplayScene
+from .scene import DESIRED_COLOUR, OVERLAP_COLOUR, ReplayScene
 from .server import MeshcatServer
 
 
@@ -24,6 +24,11 @@ def _legend(runs: Sequence[ReplayRun], scene: ReplayScene) -> str:
             f"({tr.run.duration:.1f} s{html.escape(status)})"
         )
     parts.append(f'<span style="color:#{DESIRED_COLOUR:06x}">&#9632;</span> desired path')
+    if any(tr.overlap is not None for tr in scene.tracks):
+        parts.append(
+            f'<span style="color:#{OVERLAP_COLOUR:06x}">&#9632;</span> bodies interpenetrating '
+            "(contact is not modelled)"
+        )
     return " &nbsp; ".join(parts)
 
 

@@ -29,6 +29,8 @@ RUN_GAP = 0.5  # [m]
 TRACE_COLOURS = {"adaptive": 0x3399FF, "non_adaptive": 0xFF9933}  # light on a dark sky
 _MORE_COLOURS = (0xCC77FF, 0xFF66AA, 0x33DDDD, 0xDDDD33, 0xFF5555, 0xBBBBBB)
 DESIRED_COLOUR = 0x33DD55
+#: colour of the collision shapes of bodies that interpenetrate (contact is not modelled)
+OVERLAP_COLOUR = 0xFF2222
 #: the most trace segments per run (each is one meshcat object with a visibility track)
 MAX_TRACE_SEGMENTS = 400
 #: dark background, top and bottom of meshcat's gradient (RGB in [0, 1])
@@ -49,6 +51,7 @@ class _Track:
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [m], world
     viz: MeshcatVisualizer | None = None
     segments: list[tuple[int, int]] = field(default_factory=list)  # frame ranges of the trace
+    overlap: _Overlap | None = None  # the red shapes of interpenetrating bodies, if any
 
     @property
     def times(self) -> np.ndarray:
@@ -84,6 +87,61 @@ class _Track:
     def ee_points(self, key: str) -> np.ndarray:
         """(3, F) end-effector positions of the shown frames (``ee_pose`` or ``ee_pose_des``)."""
         return np.ascontiguousarray(getattr(self.run, key)[self.frames, :3].T, dtype=np.float32)
+
+
+class _Overlap:
+    """The collision shapes of the bodies that interpenetrate in some frame of a run, drawn
+    red and shown only in the frames where their body overlaps another (the run file's
+    ``clearance`` < 0 says which frames; the pairs come from :mod:`ffadapt.collision`).
+
+    Args:
+        run: the run; urdf: its URDF; frames: (F,) the sample indices shown.
+    """
+
+    def __init__(self, run: Run, urdf: Any, frames: np.ndarray) -> None:
+        from ..collision import clearance_of
+        from ..model import FreeFloatingRobot
+
+        self.clearance = clearance_of(
+            FreeFloatingRobot.from_urdf(urdf, run.ee_link, base_link=run.metadata.get("base_link"))
+        )
+        gm = self.clearance.geometry_model
+        self.data = self.clearance.robot.base_model.createData()
+        self.gdata = pin.GeometryData(gm)
+        links = self.clearance.links
+        #: per shown frame, the links of the shapes that overlap another body
+        self.overlapping: list[set[str]] = []
+        for k in frames:
+            hits: set[str] = set()
+            if run.clearance[k] < 0:
+                q = np.concatenate([run.base_pose[k], run.phi[k]])
+                for a, b, _ in self.clearance.below(q, 0.0):
+                    hits |= {a, b}
+            self.overlapping.append(hits)
+        shown = set().union(*self.overlapping)
+        #: the geometry objects drawn (indices into the collision model) and their shapes
+        self.objects = [i for i, link in enumerate(links) if link in shown]
+        self.shapes = {i: _shape(gm.geometryObjects[i].geometry) for i in self.objects}
+
+    def poses(self, run: Run, k: int) -> dict[int, np.ndarray]:
+        """4x4 world pose of each drawn shape at sample ``k`` (layout offset excluded)."""
+        q = np.concatenate([run.base_pose[k], run.phi[k]])
+        model = self.clearance.robot.base_model
+        pin.forwardKinematics(model, self.data, q)
+        pin.updateGeometryPlacements(model, self.data, self.clearance.geometry_model, self.gdata)
+        return {i: self.gdata.oMg[i].homogeneous for i in self.objects}
+
+
+def _shape(geometry: Any) -> mg.Geometry | None:
+    """The meshcat primitive of a coal shape (None for one it cannot draw, e.g. a mesh)."""
+    name = type(geometry).__name__
+    if name == "Box":
+        return mg.Box((2.0 * np.asarray(geometry.halfSide)).tolist())
+    if name == "Sphere":
+        return mg.Sphere(float(geometry.radius))
+    if name == "Cylinder":  # coal's axis is z, meshcat's (three.js's) is y
+        return mg.Cylinder(2.0 * float(geometry.halfLength), float(geometry.radius))
+    return None
 
 
 class _Frame(AnimationFrameVisualizer):
@@ -154,7 +212,10 @@ class ReplayScene:
             if frames[-1] != r.run.num_samples - 1:
                 frames = np.append(frames, r.run.num_samples - 1)  # always end on the last sample
             colour = TRACE_COLOURS.get(r.name) or next(extra)
-            self.tracks.append(_Track(r.name, r.run, model, visual, frames, colour))
+            track = _Track(r.name, r.run, model, visual, frames, colour)
+            if np.any(r.run.clearance[frames] < 0):  # NaN (no shapes) compares False
+                track.overlap = _Overlap(r.run, r.urdf, frames)
+            self.tracks.append(track)
         #: replay length: the longest run [s]
         self.duration = max(float(tr.times[-1]) for tr in self.tracks)
         self._layout()
@@ -197,6 +258,17 @@ class ReplayScene:
             vis[f"{tr.name}/ee_point"].set_object(
                 mg.Sphere(0.025), _overlay(mg.MeshBasicMaterial, tr.colour)
             )
+            if tr.overlap is not None:
+                material = mg.MeshLambertMaterial(
+                    color=OVERLAP_COLOUR, transparent=True, opacity=0.55, depthTest=False
+                )
+                for i, shape in tr.overlap.shapes.items():
+                    if shape is not None:
+                        vis[f"{tr.name}/overlap/{i}/shape"].set_object(shape, material)
+                        if isinstance(shape, mg.Cylinder):  # coal's z axis onto three.js's y
+                            vis[f"{tr.name}/overlap/{i}/shape"].set_transform(
+                                mtf.rotation_matrix(math.pi / 2, [1, 0, 0])
+                            )
             tr.segments = _trace_segments(len(tr.frames))
             self._show_frame(tr, 0)
         self._set_camera()
@@ -205,9 +277,11 @@ class ReplayScene:
         lo, hi = self.bounds
         radius = 0.5 * float(np.linalg.norm(hi - lo))
         # meshcat's orbit controls look at the world origin (the scene is centred on it);
-        # from +x, a little to +y and above, with meshcat's 75 deg vertical field of view
+        # from +x, a little to +y and above; the scene's sphere fits meshcat's 75 deg
+        # vertical field of view (distance r / sin(37.5 deg); r bounds the motion box loosely)
         direction = np.array([1.0, 0.15, 0.45])
-        eye = 0.9 * radius * direction / np.linalg.norm(direction)
+        distance = 0.85 * radius / math.sin(math.radians(75.0 / 2))
+        eye = distance * direction / np.linalg.norm(direction)
         # the camera's position is in meshcat's y-up "rotated" frame: (x, z, -y)
         self.vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
@@ -227,6 +301,18 @@ class ReplayScene:
             for node, key in (("desired/point", "ee_pose_des"), ("ee_point", "ee_pose")):
                 where = getattr(tr.run, key)[k, :3]
                 tr.viz.viewer[f"{tr.name}/{node}"].set_transform(mtf.translation_matrix(where))
+            if tr.overlap is not None:
+                hits = tr.overlap.overlapping[i]
+                links = tr.overlap.clearance.links
+                poses = tr.overlap.poses(tr.run, k)
+                for j, pose in poses.items():
+                    node = tr.viz.viewer[f"{tr.name}/overlap/{j}"]
+                    node.set_transform(pose)
+                    visible = links[j] in hits
+                    if isinstance(node, _Frame):
+                        node.set_property("visible", "boolean", visible)
+                    else:
+                        node.set_property("visible", visible)
         finally:
             tr.viz.viewer = live
 
