@@ -1,6 +1,9 @@
-"""The meshcat scene of a replay: one track per run, laid out side by side (see
-:mod:`ffadapt.replay`), posed live (:meth:`ReplayScene.player`) or as a meshcat
-:class:`~meshcat.animation.Animation` (:meth:`ReplayScene.animation`)."""
+"""The meshcat scene of a replay: one track per run, laid out side by side.
+
+The layout is described in :mod:`ffadapt.replay`; the scene is posed live
+(:meth:`ReplayScene.player`) or as a meshcat :class:`~meshcat.animation.Animation`
+(:meth:`ReplayScene.animation`).
+"""
 
 from __future__ import annotations
 
@@ -90,12 +93,15 @@ class _Track:
 
 
 class _Overlap:
-    """The collision shapes of the bodies that interpenetrate in some frame of a run, drawn
-    red and shown only in the frames where their body overlaps another (the run file's
+    """The collision shapes of the bodies that interpenetrate in some frame of a run.
+
+    Drawn red and shown only in the frames where their body overlaps another (the run file's
     ``clearance`` < 0 says which frames; the pairs come from :mod:`ffadapt.collision`).
 
     Args:
-        run: the run; urdf: its URDF; frames: (F,) the sample indices shown.
+        run: the run.
+        urdf: its URDF.
+        frames: (F,) the sample indices shown.
     """
 
     def __init__(self, run: Run, urdf: Any, frames: np.ndarray) -> None:
@@ -175,8 +181,10 @@ def _trace_segments(num_frames: int) -> list[tuple[int, int]]:
 
 
 def _overlay(material: type[mg.GenericMaterial], colour: int) -> mg.GenericMaterial:
-    """A material drawn over the robot (the grasped target would hide the paths): in
-    three.js's transparent pass, after the opaque bodies, without depth test."""
+    """A material drawn over the robot (the grasped target would hide the paths).
+
+    Drawn in three.js's transparent pass, after the opaque bodies, without depth test.
+    """
     return material(color=colour, transparent=True, opacity=1.0, depthTest=False)
 
 
@@ -198,6 +206,7 @@ class ReplayScene:
     def __init__(
         self, vis: meshcat.Visualizer, runs: Sequence[ReplayRun], stride: int | None = None
     ):
+        """Load each run's visual model, lay the runs out and draw them at their first frame."""
         if stride is not None and stride < 1:
             raise ConfigError(f"stride={stride} but expected an integer >= 1")
         if len({r.name for r in runs}) != len(runs):
@@ -289,8 +298,10 @@ class ReplayScene:
 
     # ------------------------------------------------------------------ live display
     def _show_frame(self, tr: _Track, i: int, viewer: Any = None) -> None:
-        """Pose robot and desired point of ``tr`` at frame ``i`` (on ``viewer``, e.g. a frame
-        of an animation; default the live visualizer)."""
+        """Pose robot and desired point of ``tr`` at frame ``i``.
+
+        On ``viewer``, e.g. a frame of an animation; default the live visualizer.
+        """
         assert tr.viz is not None
         live = tr.viz.viewer
         if viewer is not None:
@@ -317,8 +328,10 @@ class ReplayScene:
             tr.viz.viewer = live
 
     def player(self) -> Callable[[float], None]:
-        """A function ``show(time)`` that poses every run at replay time ``time`` [s] and
-        grows the traces; a time earlier than the last one shown restarts the traces."""
+        """A function ``show(time)`` that poses every run at replay time ``time`` [s].
+
+        It also grows the traces; a time earlier than the last one shown restarts them.
+        """
         shown = [-1] * len(self.tracks)
         drawn = [0] * len(self.tracks)  # number of trace segments drawn
 
@@ -345,7 +358,7 @@ class ReplayScene:
 
     # ------------------------------------------------------------------ animation
     def animation(self, speed: float = 1.0) -> Animation:
-        """meshcat animation of every frame of every run, ``speed`` times real time.
+        """The meshcat animation of every frame of every run, ``speed`` times real time.
 
         Every clip ends at :attr:`duration` (a shorter run holds its last pose), so that
         the clips loop together; trace segments are drawn in advance and switched visible

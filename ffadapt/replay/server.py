@@ -47,8 +47,13 @@ class _QuietWebSocketHandler(zmqserver.WebSocketHandler):
 
 
 def _bind_local(port: int) -> list[Any]:
-    """Listening sockets on 127.0.0.1: ``port``; 0 any free port; -1 the first free port
-    from :data:`DEFAULT_PORT` (then any). Raises OSError when ``port`` is taken."""
+    """Listening sockets on 127.0.0.1 at ``port``.
+
+    ``port`` 0: any free port; -1: the first free port from :data:`DEFAULT_PORT` (then any).
+
+    Raises:
+        OSError: ``port`` is taken.
+    """
     if port >= 0:
         return tornado.netutil.bind_sockets(port, address=LOCALHOST)
     for p in range(DEFAULT_PORT, DEFAULT_PORT + PORT_ATTEMPTS):
@@ -113,6 +118,7 @@ class MeshcatServer:
     """
 
     def __init__(self, port: int | None = None) -> None:
+        """Check ``port``; the server starts on :meth:`start` (or entering the context)."""
         if port is not None and not 0 <= port <= 65535:
             raise ConfigError(f"port={port} but expected 0..65535 (0: any free port)")
         self._port = port
@@ -146,6 +152,11 @@ class MeshcatServer:
             loop.close()
 
     def start(self) -> MeshcatServer:
+        """Bind the port and serve from the background thread; returns the server itself.
+
+        Raises:
+            ConfigError: the port is in use or cannot be bound.
+        """
         self._thread.start()
         self._ready.wait()
         if self._error is not None:
@@ -170,9 +181,11 @@ class MeshcatServer:
             self._thread.join(timeout=5)
 
     def __enter__(self) -> MeshcatServer:
+        """Start the server (:meth:`start`)."""
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
+        """Stop the server (:meth:`stop`), whether or not the block raised."""
         self.stop()
 
     @property
@@ -183,6 +196,7 @@ class MeshcatServer:
 
     @property
     def port(self) -> int:
+        """The web port the server is bound to (the one chosen if asked for any free port)."""
         assert self._bridge is not None, "server not started"
         return self._bridge.fileserver_port
 

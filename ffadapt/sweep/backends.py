@@ -30,6 +30,7 @@ class WorkerLost(Exception):
     """
 
     def __init__(self, message: str, final: bool = False) -> None:
+        """Keep ``final`` (see Attributes) beside the one-line ``message``."""
         self.final = final
         super().__init__(message)
 
@@ -64,9 +65,14 @@ class Backend(abc.ABC):
 
 
 class ProcessBackend(Backend):
-    """A local ``ProcessPoolExecutor`` ('spawn' context, safe with Pinocchio)."""
+    """A local ``ProcessPoolExecutor`` ('spawn' context, safe with Pinocchio).
+
+    Args:
+        workers: number of processes (default: :func:`cpu_count`).
+    """
 
     def __init__(self, workers: int | None = None) -> None:
+        """Start the pool, with at most ``workers + 1`` tasks in flight."""
         self.workers = workers or cpu_count()
         self.name = f"{self.workers} local processes"
         # a short queue: a dying worker fails every task in flight, which are then retried
@@ -79,12 +85,18 @@ class ProcessBackend(Backend):
         )
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+        """Start ``fn(*args)`` in a worker process; returns a ``concurrent.futures.Future``."""
         return self._pool.submit(fn, *args)
 
     def wait_any(self, futures: list[Any]) -> Iterable[Any]:
+        """Block until at least one of ``futures`` has finished; returns the finished ones."""
         return wait(futures, return_when=FIRST_COMPLETED).done
 
     def result(self, future: Any) -> Any:
+        """The future's value; a broken pool (a worker died) raises :class:`WorkerLost`.
+
+        The loss is not final: every task in flight fails with the pool, so each is retried.
+        """
         from concurrent.futures.process import BrokenProcessPool
 
         try:
@@ -93,10 +105,12 @@ class ProcessBackend(Backend):
             raise WorkerLost(f"a worker process died abruptly ({e})") from e
 
     def recover(self) -> None:
+        """Replace the broken pool by a new one (tasks still queued in the old one are dropped)."""
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = self._start()
 
     def close(self, cancel: bool = False) -> None:
+        """Shut the pool down, waiting for its tasks; ``cancel``: terminate the workers at once."""
         if not cancel:
             self._pool.shutdown()
             return
@@ -124,13 +138,26 @@ def _worker_init() -> None:
 
 
 class DaskBackend(Backend):
-    """A Dask ``distributed`` cluster: ``"local"`` starts a ``LocalCluster`` of ``workers``
-    single-threaded processes; an address (``tcp://HOST:PORT``) connects to a running
-    scheduler whose workers must have this version of ffadapt installed."""
+    """A Dask ``distributed`` cluster, local or reached at a scheduler's address.
+
+    ``"local"`` starts a ``LocalCluster`` of ``workers`` single-threaded processes; an address
+    (``tcp://HOST:PORT``) connects to a running scheduler whose workers must have this version
+    of ffadapt installed.
+
+    Args:
+        scheduler: ``"local"`` or the scheduler's address.
+        workers: processes of the ``LocalCluster`` (default: :func:`cpu_count`).
+        timeout: how long to wait for a remote scheduler [s] (default
+            :data:`SCHEDULER_TIMEOUT`).
+
+    Raises:
+        ConfigError: dask.distributed is not installed or the scheduler cannot be reached.
+    """
 
     def __init__(
         self, scheduler: str, workers: int | None = None, timeout: float | None = None
     ) -> None:
+        """Start the ``LocalCluster`` or connect to the scheduler, and open a client."""
         try:
             import distributed
         except ImportError as e:
@@ -162,18 +189,28 @@ class DaskBackend(Backend):
         self._distributed = distributed
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Start ``fn(*args)`` on the cluster (``pure=False``: never reuse a cached result)."""
         return self.client.submit(fn, *args, pure=False)
 
     def wait_any(self, futures: list[Any]) -> Iterable[Any]:
+        """Block until at least one of ``futures`` has finished; returns the finished ones."""
         return self._distributed.wait(futures, return_when="FIRST_COMPLETED").done
 
     def result(self, future: Any) -> Any:
+        """The future's value; ``KilledWorker`` raises a final :class:`WorkerLost`.
+
+        Final because Dask has already retried the task on other workers.
+        """
         try:
             return future.result()
         except self._distributed.KilledWorker as e:
             raise WorkerLost(f"Dask workers died running this draw ({e})", final=True) from e
 
     def close(self, cancel: bool = False) -> None:
+        """Close the client, and the ``LocalCluster`` if this backend started one.
+
+        ``cancel`` changes nothing here: closing the client releases all its tasks.
+        """
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()
@@ -196,8 +233,11 @@ def check_scheduler(scheduler: str | None, workers: int | None) -> None:
 def make_backend(
     scheduler: str | None = None, workers: int | None = None, timeout: float | None = None
 ) -> Backend:
-    """``None``: a local process pool; ``"local"``: a Dask LocalCluster; an address: that
-    Dask scheduler (:class:`ConfigError` if it cannot be reached)."""
+    """The backend that ``--scheduler`` and ``--workers`` ask for.
+
+    ``None``: a local process pool; ``"local"``: a Dask LocalCluster; an address: that
+    Dask scheduler (:class:`ConfigError` if it cannot be reached).
+    """
     check_scheduler(scheduler, workers)
     if scheduler is None:
         return ProcessBackend(workers)

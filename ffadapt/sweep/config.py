@@ -113,7 +113,7 @@ class Distribution:
         return cdf(self.high) - cdf(self.low)
 
     def sample(self, rng: np.random.Generator, size: int | None = None) -> Any:
-        """One value (``size=None``) or an array of ``size`` values."""
+        """One value (``size=None``) or an array (size,) of values."""
         k = 1 if size is None else size
         if self.kind == "fixed":
             out = np.full(k, self.low)
@@ -134,6 +134,7 @@ class Distribution:
         return float(out[0]) if size is None else out
 
     def to_toml_value(self) -> object:
+        """The TOML value :meth:`parse` reads back: a number (fixed) or a distribution table."""
         if self.kind == "fixed":
             return self.low
         if self.kind == "normal":
@@ -149,8 +150,11 @@ class Distribution:
 
 @dataclass(frozen=True)
 class TargetDistribution:
-    """The true grasped target: mass [kg], principal moments about the CoM [kg m^2], CoM
-    offset from the geometric centre in the target link frame [m]."""
+    """The distributions of the true grasped target.
+
+    Mass [kg], principal moments about the CoM [kg m^2], CoM offset from the geometric centre
+    in the target link frame [m].
+    """
 
     mass: Distribution
     Ixx: Distribution
@@ -164,9 +168,12 @@ class TargetDistribution:
 
 @dataclass(frozen=True)
 class BaseDistribution:
-    """The base error: ``true_ratio`` = true / planned base mass and inertia (§IV: the real
-    base is 0.8 times the planned one); the true base CoM offset from the geometric centre
-    in the base link frame [m] (planned: the centre)."""
+    """The distributions of the base error.
+
+    ``true_ratio`` = true / planned base mass and inertia (§IV: the real base is 0.8 times the
+    planned one); the true base CoM offset from the geometric centre in the base link frame [m]
+    (planned: the centre).
+    """
 
     true_ratio: Distribution
     com_x: Distribution
@@ -217,12 +224,15 @@ class SweepConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def to_toml(self) -> str:
+        """The configuration as TOML text, as :func:`load_config` reads it."""
         return _to_toml(self.to_dict())
 
 
 def _finite_number(value: object, key: str) -> float:
-    """``value`` as a float; :class:`ConfigError` naming ``key`` unless it is a finite number
-    (booleans are not numbers here)."""
+    """``value`` as a float; :class:`ConfigError` naming ``key`` unless it is a finite number.
+
+    Booleans are not numbers here.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ConfigError(f"{key} = {value!r}, expected a finite number")
     return float(value)

@@ -104,8 +104,11 @@ def check_evaluator(evaluate: Evaluator, config: SweepConfig) -> None:
 
 
 def evaluate_draw(draw: Draw, config: SweepConfig, evaluate: Evaluator) -> list[dict[str, Any]]:
-    """Both runs of a draw as table rows (runs in a worker). Never raises for a run: an
-    exception, an incomplete run or a non-finite error becomes a diverged row."""
+    """Both runs of a draw as table rows (runs in a worker).
+
+    Never raises for a run: an exception, an incomplete run or a non-finite error becomes a
+    diverged row.
+    """
     return [_run_row(draw, adapt, config, evaluate) for adapt in (True, False)]
 
 

@@ -25,9 +25,14 @@ from .evaluation import METRIC_COLUMNS, RUNS, STATUS_COLUMNS
 
 
 class SweepDirectory:
-    """A sweep's output directory: ``config.toml``, ``parts/``, ``sweep.parquet``, plots."""
+    """A sweep's output directory: ``config.toml``, ``parts/``, ``sweep.parquet``, plots.
+
+    Args:
+        path: the directory (created by :meth:`start`, not here).
+    """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
+        """Name the files of the directory; nothing is read or written yet."""
         self.path = Path(path)
         self.parts = self.path / "parts"
         self.config_path = self.path / "config.toml"
@@ -35,9 +40,15 @@ class SweepDirectory:
         self.csv_path = self.path / "sweep.csv"
 
     def check_config(self, config: SweepConfig, force: bool = False) -> None:
-        """Refuse a path that is not a sweep directory (a file, or a non-empty directory
+        """Refuse a path that is not this configuration's sweep directory.
+
+        Refused: a path that is not a sweep directory (a file, or a non-empty directory
         without ``config.toml``: someone else's files, which even ``force`` keeps), and one
-        holding another configuration's sweep (unless ``force``)."""
+        holding another configuration's sweep (unless ``force``).
+
+        Raises:
+            ConfigError: the path is refused.
+        """
         check_output_dir(self.path, marker=self.config_path.name, what="sweep directory")
         if force or not self.config_path.exists():
             return
@@ -69,9 +80,15 @@ class SweepDirectory:
         _write_atomic(self.config_path, _to_toml(config.to_dict(), header))
 
     def part_path(self, index: int) -> Path:
+        """The part file of draw ``index``: ``parts/draw_NNNNNN.json``."""
         return self.parts / f"draw_{index:06d}.json"
 
     def write_part(self, index: int, rows: list[dict[str, Any]], fingerprint: str) -> None:
+        """Write the rows of finished draw ``index`` atomically, tagged with ``fingerprint``.
+
+        The fingerprint (of the configuration and evaluator) lets :meth:`read_part` and
+        :meth:`scan` tell this sweep's parts from another's.
+        """
         text = json.dumps({"draw": index, "fingerprint": fingerprint, "rows": rows})
         _write_atomic(self.part_path(index), text)
 
@@ -89,8 +106,12 @@ class SweepDirectory:
         return data if ok else None
 
     def scan(self, n: int, fingerprint: str) -> tuple[dict[int, list[dict[str, Any]]], list[int]]:
-        """The finished draws among ``0..n-1`` and the draws whose part has another
-        fingerprint (another configuration or evaluator)."""
+        """The finished draws among ``0..n-1``, and the draws whose part has another fingerprint.
+
+        Returns:
+            ``(done, foreign)``: the rows of each finished draw by index, and the indices
+            whose part was written by another configuration or evaluator.
+        """
         done, foreign = {}, []
         for p in sorted(self.parts.glob("draw_*.json")):
             try:
@@ -122,8 +143,10 @@ def _diff(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> l
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    """Write via a temporary file in the same directory and ``os.replace``: a reader (or a
-    restart after a crash) sees the old file or the new one, never half of one."""
+    """Write via a temporary file in the same directory and ``os.replace``.
+
+    A reader (or a restart after a crash) sees the old file or the new one, never half of one.
+    """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
