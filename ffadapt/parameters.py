@@ -52,7 +52,7 @@ def _sym_to(S: np.ndarray) -> np.ndarray:
 
 
 def physical_to_dynamic(
-    mass: float, com: Sequence[float], inertia_com: np.ndarray | Sequence[float]
+    mass: float, com: np.ndarray | Sequence[float], inertia_com: np.ndarray | Sequence[float]
 ) -> np.ndarray:
     """(m [kg], CoM [m] (3,), inertia about the CoM [kg m^2] (3,3) or principal (3,)) -> (10,)."""
     c = np.asarray(com, dtype=float)
@@ -122,8 +122,8 @@ def gamma_inv_from_paper(base: Sequence[float], target: Sequence[float]) -> np.n
         base, target: diagonal entries in :data:`PAPER_ORDER`.
     """
     out = np.zeros(20)
-    for b, values in enumerate((base, target)):
-        values = np.asarray(values, dtype=float)
+    for b, entries in enumerate((base, target)):
+        values = np.asarray(entries, dtype=float)
         if values.shape != (10,):
             raise StateError("gamma_inv", f"{values.shape=} but expected (10,)")
         for k, idx in enumerate(PAPER_TO_PINOCCHIO):

@@ -69,6 +69,7 @@ def _one(scenario_name: str, scale: float, seed: int, duration: float) -> list[d
     from .simulation import simulate
 
     sc = get_scenario(scenario_name)
+    assert sc.sensors is not None, "noise_study checks for a sensor model before the pool"
     sc = sc.replace(sensors=sc.sensors.scaled(scale), sensor_seed=seed)
     rows = []
     with threadpool_limits(limits=1, user_api="blas"):

@@ -17,7 +17,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -112,7 +112,13 @@ class Distribution:
 
         return cdf(self.high) - cdf(self.low)
 
-    def sample(self, rng: np.random.Generator, size: int | None = None) -> Any:
+    @overload
+    def sample(self, rng: np.random.Generator, size: None = None) -> float: ...
+
+    @overload
+    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray: ...
+
+    def sample(self, rng: np.random.Generator, size: int | None = None) -> float | np.ndarray:
         """One value (``size=None``) or an array (size,) of values."""
         k = 1 if size is None else size
         if self.kind == "fixed":
@@ -212,7 +218,7 @@ class SweepConfig:
             "base": {k: getattr(b, k).to_toml_value() for k in BASE_KEYS},
         }
 
-    def identity(self) -> dict[str, object]:
+    def identity(self) -> dict[str, dict[str, object]]:
         """The part that determines the rows (everything but ``report``)."""
         d = self.to_dict()
         del d["report"]

@@ -42,9 +42,19 @@ SWEEP_STOP_REASONS = ("evaluation_error", "non_finite", "worker_lost", "unspecif
 class Outcome(Protocol):
     """What an evaluator returns (:class:`RunOutcome` or ``ffadapt.simulation`` results)."""
 
-    metrics: Mapping[str, float]
-    complete: bool
-    message: str
+    # read-only members, so that a dataclass with a ``dict`` of metrics satisfies the protocol
+    @property
+    def metrics(self) -> Mapping[str, float]:
+        """The run's metrics by name (at least those of :data:`METRIC_COLUMNS` it defines)."""
+
+    @property
+    def complete(self) -> bool:
+        """Whether the run reached its end (``False``: it stopped early, diverged)."""
+
+    @property
+    def message(self) -> str:
+        """Why an incomplete run stopped (may be empty for a complete one)."""
+
     # optional: the category of an incomplete run (ffadapt.runfile.STOP_REASONS)
     # stop_reason: str
 

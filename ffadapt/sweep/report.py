@@ -97,7 +97,8 @@ def plot_sweep(table: Any, out: str | os.PathLike[str], threshold: float) -> lis
             n_div = int((div & (run == r)).sum())
             ax.hist(
                 err[sel],
-                bins=bins,
+                # matplotlib's stub allows only a Sequence, but hist takes any array of edges
+                bins=bins,  # type: ignore[arg-type]
                 histtype="stepfilled",
                 alpha=0.45,
                 color=color,
