@@ -41,6 +41,11 @@ class ActuatorModel:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        """Refuse settings of the wrong type or out of range, naming the setting.
+
+        Raises:
+            ConfigError: a setting is not of its type, negative or not finite.
+        """
         if not isinstance(self.saturate, bool):
             raise ConfigError(f"actuator saturate = {self.saturate!r}: expected true or false")
         for name in ("torque_noise", "lag"):
@@ -80,6 +85,7 @@ class Actuators:
     """
 
     def __init__(self, model: ActuatorModel, effort: np.ndarray) -> None:
+        """Check the effort limits and start a run (:meth:`reset`)."""
         self.model = model
         self.effort = np.asarray(effort, dtype=float)
         if self.effort.ndim != 1 or np.any(~(self.effort > 0)):
@@ -97,8 +103,11 @@ class Actuators:
         self._t0 = 0.0
 
     def command(self, t: float, tau: np.ndarray) -> np.ndarray:
-        """Take the command of the sample starting at ``t``; returns ``τ_n`` (saturated,
-        noisy), the torque the lag tends to over the sample [N m]."""
+        """Take the command of the sample starting at ``t`` [s].
+
+        Returns:
+            (n,) ``τ_n`` (saturated, noisy), the torque the lag tends to over the sample [N m].
+        """
         if self.model.lag > 0.0:
             self._applied = self.applied(t)  # the lag's state where the last sample left it
         tau = self.count(tau)
@@ -111,8 +120,10 @@ class Actuators:
         return self._target
 
     def count(self, tau: np.ndarray) -> np.ndarray:
-        """The command clipped at the limits (if saturating), counting the sample as
-        saturated when it was clipped [N m]."""
+        """The command clipped at the limits (if saturating) [N m].
+
+        Counts the sample as saturated when it was clipped.
+        """
         tau = np.asarray(tau, dtype=float)
         if not self.model.saturate:
             return tau

@@ -23,8 +23,10 @@ SUBCOMMANDS = ("model", "simulate", "replay", "bench", "sweep")
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line (``PROG: error: ...``, the usage left
-    to ``--help``) and exit code 2, like every other bad input."""
+    """An argument parser whose errors are one line and exit code 2, like every other bad input.
+
+    The line is ``PROG: error: ...``; the usage is left to ``--help``.
+    """
 
     def error(self, message: str) -> NoReturn:
         first = message.splitlines()[0] if message else "bad arguments"
@@ -32,6 +34,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ffadapt`` parser with one subparser per module of :data:`SUBCOMMANDS`.
+
+    A subcommand module missing from this build is left out; any other import error is raised.
+    """
     parser = _Parser(
         prog="ffadapt",
         description="Adaptive control of a free-floating space robot (inverted chain approach).",
@@ -50,8 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the signal arrives: every ``KeyboardInterrupt`` handler (the
-    simulator's, the sweep's) keeps what was finished for it as for Ctrl-C."""
+    """SIGTERM, raised where the signal arrives.
+
+    Every ``KeyboardInterrupt`` handler (the simulator's, the sweep's) keeps what was finished
+    for it as for Ctrl-C.
+    """
 
 
 _terminated: list[bool] = []  # set when SIGTERM arrived (the exit code says so)
@@ -67,8 +76,12 @@ EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 success, 2 bad input or failed run, 130/143
-    interrupted by SIGINT/SIGTERM after keeping what was finished)."""
+    """Run the CLI on ``argv`` (default: ``sys.argv[1:]``).
+
+    Returns:
+        The exit code: 0 success, 2 bad input or failed run, 130/143 interrupted by
+        SIGINT/SIGTERM after keeping what was finished.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -76,8 +76,10 @@ def compute_dynamics(
         robot: the robot (its inverted model is used unless ``model`` is given).
         q: (7+n,) inverted-chain configuration (end-effector pose, φ').
         v: (6+n,) inverted-chain velocity (end-effector twist LOCAL, φ̇').
-        model, data: another Pinocchio model of the same structure (e.g. with estimated
-            inertias) and its data.
+        model: another Pinocchio model of the same structure (e.g. with estimated
+            inertias), used instead of the inverted model.
+        data: the Pinocchio data of ``model`` (default: the robot's own inverted data, or
+            new data for a given ``model``).
     """
     check_type(robot, FreeFloatingRobot, "robot")
     m = robot.inverted_model if model is None else model
@@ -124,8 +126,10 @@ def compute_dynamics(
 def spatial_momentum_world(
     model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray
 ) -> np.ndarray:
-    """Total momentum in the world frame: linear [kg m/s], then angular about the world
-    origin [kg m^2/s] (any free-flyer model of the robot)."""
+    """(6,) total momentum in the world frame (any free-flyer model of the robot).
+
+    Linear [kg m/s], then angular about the world origin [kg m^2/s].
+    """
     pin.forwardKinematics(model, data, q, v)
     h = np.zeros(6)
     for jid in range(1, model.njoints):

@@ -8,10 +8,14 @@ from __future__ import annotations
 
 
 class FFAdaptError(Exception):
-    """Base class of all ffadapt errors. The message is one line: any line breaks in it
-    (e.g. from the repr of an array the caller passed) are folded into spaces."""
+    """Base class of all ffadapt errors.
+
+    The message is one line: any line breaks in it (e.g. from the repr of an array the caller
+    passed) are folded into spaces.
+    """
 
     def __init__(self, *args: object) -> None:
+        """Fold the line breaks of a string message (the first argument) into spaces."""
         if args and isinstance(args[0], str) and ("\n" in args[0] or "\r" in args[0]):
             args = (" ".join(args[0].split()), *args[1:])
         super().__init__(*args)
@@ -26,6 +30,7 @@ class URDFError(FFAdaptError):
     """
 
     def __init__(self, path: object, problem: str) -> None:
+        """Keep ``path`` (as a string) and ``problem``; the message is ``"PATH: PROBLEM"``."""
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
@@ -43,14 +48,20 @@ class StateError(FFAdaptError, ValueError):
     """
 
     def __init__(self, name: str, problem: str) -> None:
+        """Keep ``name``; the message is ``"NAME: PROBLEM"``."""
         self.name = name
         super().__init__(f"{name}: {problem}")
 
 
 class GainError(FFAdaptError, ValueError):
-    """A controller gain has a wrong shape, is not symmetric or not positive definite."""
+    """A controller gain has a wrong shape, is not symmetric or not positive definite.
+
+    Attributes:
+        name: the gain that is wrong (e.g. ``"K_v"``).
+    """
 
     def __init__(self, name: str, problem: str) -> None:
+        """Keep ``name``; the message is ``"gain NAME: PROBLEM"``."""
         self.name = name
         super().__init__(f"gain {name}: {problem}")
 
@@ -72,20 +83,29 @@ class SimulationDiverged(FFAdaptError):
     """
 
     def __init__(self, message: str, t: float, result: object = None) -> None:
+        """Keep ``t`` and ``result`` beside the one-line ``message``."""
         self.t = t
         self.result = result
         super().__init__(message)
 
 
 class Interrupted(FFAdaptError):
-    """A long command was interrupted (Ctrl-C, SIGTERM) after keeping what it had finished;
-    the message says what was kept and where (the CLI exits with 130, or 143 for SIGTERM)."""
+    """A long command was interrupted (Ctrl-C, SIGTERM) after keeping what it had finished.
+
+    The message says what was kept and where (the CLI exits with 130, or 143 for SIGTERM).
+    """
 
 
 class RunFileError(FFAdaptError):
-    """A run file (``trajectory.npz``) is missing keys, has wrong shapes or non-finite data."""
+    """A run file (``trajectory.npz``) is missing keys, has wrong shapes or non-finite data.
+
+    Attributes:
+        path: the run file.
+        problem: what is wrong, in one line.
+    """
 
     def __init__(self, path: object, problem: str) -> None:
+        """Keep ``path`` (as a string) and ``problem``; the message is ``"PATH: PROBLEM"``."""
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")

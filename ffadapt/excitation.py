@@ -84,8 +84,11 @@ def motion_regressors(
 def excitation_measure(
     t: np.ndarray, Phi: np.ndarray, scales: np.ndarray, window: float = DEFAULT_WINDOW
 ) -> np.ndarray:
-    """(N,) ``λ_min(G) / λ_max(G)`` of the Gram matrix over the trailing ``window`` (module
-    docstring); NaN for the rows before a full window has passed."""
+    """(N,) ``λ_min(G) / λ_max(G)`` of the Gram matrix over the trailing ``window``.
+
+    The Gram matrix ``G`` is defined in the module docstring; NaN for the rows before a full
+    window has passed.
+    """
     t = np.asarray(t, dtype=float)
     N = t.size
     out = np.full(N, np.nan)

@@ -46,8 +46,10 @@ def _rate(quat: Vec, omega: Vec) -> tuple[float, float, float, float]:
 def error_and_rate(
     quat: Vec, quat_d: Vec, omega: Vec, omega_d: Vec
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """:func:`orientation_error` and :func:`orientation_error_rate` on sequences of floats,
-    returned as tuples: the controller's hot path, the same formulas written out."""
+    """:func:`orientation_error` and :func:`orientation_error_rate` on sequences of floats.
+
+    Returned as tuples: the controller's hot path, the same formulas written out.
+    """
     x, y, z, xi = quat
     xd, yd, zd, xi_d = quat_d
     wx, wy, wz = omega
@@ -82,9 +84,12 @@ def error_and_rate(
 
 
 def orientation_error(quat: np.ndarray, quat_d: np.ndarray) -> np.ndarray:
-    """``e_o = xi eps_d - xi_d eps - eps_d x eps`` (world frame) for actual and desired
-    quaternions ``(x, y, z, w)``. Zero when the orientations agree; for small errors it is
-    half the rotation vector taking the actual orientation to the desired one."""
+    """(3,) ``e_o = xi eps_d - xi_d eps - eps_d x eps`` (world frame).
+
+    For actual and desired quaternions ``(x, y, z, w)``. Zero when the orientations agree; for
+    small errors it is half the rotation vector taking the actual orientation to the desired
+    one.
+    """
     return np.array(_error(np.asarray(quat).tolist(), np.asarray(quat_d).tolist()))
 
 
@@ -96,7 +101,9 @@ def quaternion_rate(quat: np.ndarray, omega_world: np.ndarray) -> np.ndarray:
 def orientation_error_rate(
     quat: np.ndarray, quat_d: np.ndarray, omega: np.ndarray, omega_d: np.ndarray
 ) -> np.ndarray:
-    """Exact ``d/dt e_o`` from the measured and desired angular velocities (world frame):
-    no acceleration enters, and ``eta`` of eq. (9) gets its exact derivative."""
+    """(3,) exact ``d/dt e_o`` from the measured and desired angular velocities (world frame).
+
+    No acceleration enters, and ``eta`` of eq. (9) gets its exact derivative.
+    """
     args = (np.asarray(x).tolist() for x in (quat, quat_d, omega, omega_d))
     return np.array(error_and_rate(*args)[1])

@@ -119,7 +119,8 @@ def gamma_inv_from_paper(base: Sequence[float], target: Sequence[float]) -> np.n
     """The 20x20 diagonal Γ⁻¹ from the paper's two 10-entry lists (paper order).
 
     Args:
-        base, target: diagonal entries in :data:`PAPER_ORDER`.
+        base: (10,) the base's diagonal entries in :data:`PAPER_ORDER`.
+        target: (10,) the target's diagonal entries in :data:`PAPER_ORDER`.
     """
     out = np.zeros(20)
     for b, entries in enumerate((base, target)):
@@ -132,8 +133,11 @@ def gamma_inv_from_paper(base: Sequence[float], target: Sequence[float]) -> np.n
 
 
 def is_physical(pi: np.ndarray, tol: float = 0.0) -> bool:
-    """Whether ``pi`` is a physically valid body: m > 0, inertia about the CoM positive
-    definite and satisfying the triangle inequality."""
+    """Whether ``pi`` is a physically valid body.
+
+    Valid: m > 0, and the inertia about the CoM positive definite (smallest eigenvalue above
+    ``tol``) and satisfying the triangle inequality.
+    """
     m, _, Ic = dynamic_to_physical(pi)
     if not m > 0:
         return False

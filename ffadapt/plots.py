@@ -84,9 +84,11 @@ def fig5_error(runs: Mapping[str, Any]) -> Figure:
 
 
 def fig6_parameters(runs: Mapping[str, Any]) -> Figure:
-    """Mass and principal-axis inertias of base and target: estimates against truth
-    (paper Fig. 6). Inertias are about the link frame origin (the geometric centre), the
-    linear parameters the controller adapts."""
+    """Mass and principal-axis inertias of base and target: estimates against truth (Fig. 6).
+
+    Inertias are about the link frame origin (the geometric centre), the linear parameters
+    the controller adapts.
+    """
     cols = (
         ("mass [kg]", 0),
         ("$I_{xx}$ [kg m$^2$]", 4),

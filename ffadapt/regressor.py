@@ -81,8 +81,11 @@ def _motion_cross(x: np.ndarray) -> np.ndarray:
 
 
 def _bracket_tensor() -> np.ndarray:
-    """``T`` (6, 42, 10): the bracket of a body with parameters ``pi`` is
-    ``sum_{z,j} T[:, z, j] z_z pi_j`` for ``z = [alpha; vec(v w^T)]`` (row-major ``vec``)."""
+    """``T`` (6, 42, 10), the bracket of a body as a tensor bilinear in motion and parameters.
+
+    The bracket of a body with parameters ``pi`` is ``sum_{z,j} T[:, z, j] z_z pi_j`` for
+    ``z = [alpha; vec(v w^T)]`` (row-major ``vec``).
+    """
     T = np.zeros((6, 42, 10))
     for j, e in enumerate(np.eye(10)):
         I = spatial_inertia_matrix(e)
@@ -115,6 +118,7 @@ class Regressor:
     """
 
     def __init__(self, robot: FreeFloatingRobot, uncertain_links: tuple[str, ...] | None = None):
+        """Build the known model (uncertain links massless), its ``Data`` and the work buffers."""
         check_type(robot, FreeFloatingRobot, "robot")
         if uncertain_links is None:
             if robot.target_link is None:
@@ -197,8 +201,10 @@ class Regressor:
 
     # ------------------------------------------------------------------ evaluation
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Compute the known-link inertia and Coriolis matrices and the uncertain bodies'
-        Jacobians at the inverted-chain state ``(q, v)``.
+        """Compute the known-link matrices and the uncertain bodies' Jacobians at ``(q, v)``.
+
+        The known-link inertia and Coriolis matrices, and the Jacobians of the uncertain
+        bodies, at the inverted-chain state ``(q, v)``.
 
         Pinocchio work: ``crba``, ``computeCoriolisMatrix`` (which also leaves the joint
         Jacobians and their time variation in ``data``), and one ``getJointJacobian`` and
@@ -215,8 +221,11 @@ class Regressor:
         np.dot(self._J2, v, out=self._v_k)
 
     def set_reference_velocity(self, v_r: np.ndarray) -> None:
-        """The body terms that depend on ``v_r`` only (``w_k = J_k v_r`` and the outer products
-        ``v_k w_k^T``); call after :meth:`update`, before :meth:`set_reference_acceleration`."""
+        """Form the body terms that depend on ``v_r`` only.
+
+        These are ``w_k = J_k v_r`` and the outer products ``v_k w_k^T``; call after
+        :meth:`update`, before :meth:`set_reference_acceleration`.
+        """
         self._v_r[:] = v_r
         np.dot(self._J2, self._v_r, out=self._w_k)
         np.multiply(self._v_col, self._w_row, out=self._outer)
@@ -228,8 +237,10 @@ class Regressor:
         np.dot(self._T, self._z, out=self._Phi_flat)
 
     def effort(self, a: np.ndarray) -> np.ndarray:
-        """``H(a) a_r + C(a) v_r = W + [Y; Z] a`` (6+n,) at the ``v_r``, ``a_r`` set last
-        [N, N m]."""
+        """``H(a) a_r + C(a) v_r = W + [Y; Z] a`` (6+n,) [N, N m].
+
+        At the ``v_r``, ``a_r`` set last.
+        """
         # W + sum_k J_k^T Phi_k M_k a_k
         return (
             self.H_known.dot(self._a_r)
@@ -258,13 +269,17 @@ class Regressor:
         return W, self._J2.T @ self._Phi
 
     def body_inertias(self, a: np.ndarray) -> np.ndarray:
-        """(k, 6, 6) spatial inertias of the uncertain bodies' parameters ``a`` (any value), each
-        in its joint frame."""
+        """(k, 6, 6) spatial inertias of the uncertain bodies' parameters ``a`` (any value).
+
+        Each is expressed in its body's joint frame.
+        """
         return self._G.T.dot(a).reshape(len(self.bodies), 6, 6)
 
     def inertia(self, a: np.ndarray) -> np.ndarray:
-        """``H(q)`` with the uncertain parameters ``a`` (any value, physical or not), at the
-        last :meth:`update`."""
+        """``H(q)`` (6+n, 6+n) with the uncertain parameters ``a`` (any value, physical or not).
+
+        At the state of the last :meth:`update`.
+        """
         # H_known + sum_k J_k^T I_k J_k, all bodies in one product: J2^T [I_1 J_1; I_2 J_2; ...]
         nb = len(self.bodies)
         IJ = np.matmul(self.body_inertias(a), self._J2.reshape(nb, 6, self.nv))

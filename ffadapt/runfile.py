@@ -305,9 +305,12 @@ def load_run(path: str | os.PathLike[str]) -> Run:
 
 
 def _check_headers(path: Path) -> None:
-    """Refuse, before any array is read, a file that is not a zip archive or whose members'
-    ``.npy`` headers declare Python objects or more data than the member holds or than
-    :data:`MAX_RUN_BYTES` in all (a lying header would otherwise allocate it)."""
+    """Refuse a file whose archive or ``.npy`` headers are unfit, before any array is read.
+
+    Refused: a file that is not a zip archive, or whose members' ``.npy`` headers declare
+    Python objects or more data than the member holds or than :data:`MAX_RUN_BYTES` in all
+    (a lying header would otherwise allocate it).
+    """
     if not zipfile.is_zipfile(path):
         with open(path, "rb") as f:
             npy = f.read(6) == b"\x93NUMPY"
@@ -357,7 +360,6 @@ def _check_headers(path: Path) -> None:
 # ---------------------------------------------------------------------- validation
 def _validate(data: Mapping[str, Any], source: str) -> dict[str, Any]:
     """Check every key; return float64 arrays, a unicode ``param_names`` and a metadata dict."""
-
     fail = _raiser(source)
     missing = [k for k in KEYS if k not in data]
     if missing:

@@ -90,6 +90,12 @@ class SensorNoise:
     latency: int = 0
 
     def __post_init__(self) -> None:
+        """Refuse levels that are not finite numbers >= 0; store the counts as ``int``.
+
+        Raises:
+            ConfigError: a level is not a finite number >= 0, ``encoder_counts`` or
+                ``latency`` is not whole, or ``latency`` exceeds 1000 control periods.
+        """
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -121,8 +127,10 @@ class SensorNoise:
         )
 
     def scaled(self, factor: float) -> SensorNoise:
-        """The same sensors with every noise and bias level times ``factor`` (quantisation
-        and latency unchanged; ``factor = 0`` removes the noise but keeps them)."""
+        """The same sensors with every noise and bias level times ``factor``.
+
+        Quantisation and latency are unchanged; ``factor = 0`` removes the noise but keeps them.
+        """
         if not (math.isfinite(factor) and factor >= 0):
             raise ConfigError(f"noise scale {factor!r}: expected a finite number >= 0")
         noisy = {
@@ -152,6 +160,7 @@ class SensorModel:
     def __init__(
         self, robot: FreeFloatingRobot, noise: SensorNoise, control_period: float, seed: int = 0
     ) -> None:
+        """Check ``control_period`` and ``seed`` and start a run (:meth:`reset`)."""
         if not (math.isfinite(control_period) and control_period > 0):
             raise ConfigError(f"control period {control_period!r} s: expected a positive number")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -171,8 +180,11 @@ class SensorModel:
         self._queue: deque[Measurement] = deque(maxlen=self.noise.latency + 1)
 
     def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> Measurement:
-        """The measurement the controller gets at sample time ``t`` from the true state
-        ``(q, v)`` (inverted chain): the noisy sample taken ``latency`` periods earlier."""
+        """The measurement the controller gets at sample time ``t`` [s].
+
+        From the true state ``(q, v)`` (inverted chain): the noisy sample taken ``latency``
+        periods earlier.
+        """
         sample = self._sample(t, q, v)
         self._queue.append(sample)
         return self._queue[0]

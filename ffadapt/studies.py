@@ -44,8 +44,10 @@ class NoiseStudy:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def median(self, run: str, key: str) -> dict[float, float]:
-        """Per scale, the median of ``key`` over the seeds of controller ``run`` (a
-        diverged run counts as +inf)."""
+        """Per scale, the median of ``key`` over the seeds of controller ``run``.
+
+        A diverged run counts as +inf.
+        """
         out = {}
         for scale in self.settings["scales"]:
             vals = [
@@ -104,8 +106,15 @@ def noise_study(
     workers: int | None = None,
     log: Callable[[str], None] | None = None,
 ) -> NoiseStudy:
-    """Run the study (module docstring) on a process pool of ``workers`` (default: one per
-    core).
+    """Run the study (module docstring) on a process pool.
+
+    Args:
+        scales: the noise scales (× the scenario's sensor levels), finite and >= 0.
+        seeds: the noise seeds run at every scale.
+        duration: simulated time of each run [s] (default: the scenario's).
+        scenario: the scenario, which must have a sensor model.
+        workers: processes of the pool (default: one per core).
+        log: called with a progress line after each scale and seed.
 
     Raises:
         ConfigError: a negative or non-finite scale, no seeds, a bad duration.
@@ -143,8 +152,11 @@ def noise_study(
 
 
 def plot_noise_study(study: NoiseStudy, path: str | os.PathLike[str]) -> Path:
-    """Final-second RMS position error and final weighted parameter error against the
-    noise scale, median over the seeds per controller (diverged runs drawn at the top)."""
+    """Plot the final-second RMS position error and the final weighted parameter error.
+
+    Both against the noise scale, median over the seeds per controller (diverged runs drawn
+    at the top); the figure is written to ``path``, which is returned.
+    """
     from matplotlib.figure import Figure
 
     from .plots import STYLE

@@ -16,8 +16,10 @@ from .exceptions import ConfigError
 
 
 def _smootherstep(t: float, T: float) -> tuple[float, float, float]:
-    """``s(t) = u^3 (10 - 15 u + 6 u^2)``, ``u = t / T`` clipped to [0, 1], and its first two
-    derivatives: 0 before, 1 after, twice continuously differentiable."""
+    """``s(t) = u^3 (10 - 15 u + 6 u^2)``, ``u = t / T`` clipped to [0, 1], and ``ṡ``, ``s̈``.
+
+    0 before, 1 after, twice continuously differentiable.
+    """
     if t <= 0.0:
         return 0.0, 0.0, 0.0
     if T <= 0.0 or t >= T:
@@ -31,8 +33,10 @@ def _smootherstep(t: float, T: float) -> tuple[float, float, float]:
 
 
 def _sine(t: float, amplitude: float, frequency: float, ramp: float) -> tuple[float, float, float]:
-    """``A s(t) sin(2π f t)`` with the smootherstep envelope ``s`` over ``ramp``, and its
-    first two derivatives (zero at rest, so a run can start from rest)."""
+    """``A s(t) sin(2π f t)`` with the smootherstep envelope ``s`` over ``ramp``, and its rates.
+
+    Value and first two derivatives are zero at rest, so a run can start from rest.
+    """
     s, ds, dds = _smootherstep(t, ramp)
     om = 2.0 * np.pi * frequency
     sn, cs = np.sin(om * t), np.cos(om * t)
@@ -80,6 +84,12 @@ class Excitation:
     ramp: float = 2.0
 
     def __post_init__(self) -> None:
+        """Refuse settings that are not finite numbers >= 0; store the triples as floats.
+
+        Raises:
+            ConfigError: a setting is not a number, negative or not finite, or an
+                orientation setting does not have three entries.
+        """
         values = {
             "radius_amplitude": [self.radius_amplitude],
             "radius_frequency": [self.radius_frequency],
@@ -143,9 +153,11 @@ class Excitation:
 
 @dataclass(frozen=True)
 class InclinedCircle:
-    """A circle of radius ``radius`` in the plane through ``start`` spanned by the world x
-    axis ``u`` and the world y axis rotated by ``inclination`` about x, ``w`` (§IV: 0.30 m,
-    30 deg), starting at ``start`` and at rest, orientation held constant at ``quat``.
+    """The paper's desired path (§IV: 0.30 m, 30 deg): a circle in an inclined plane.
+
+    A circle of radius ``radius`` in the plane through ``start`` spanned by the world x axis
+    ``u`` and the world y axis rotated by ``inclination`` about x, ``w``, starting at
+    ``start`` and at rest, orientation held constant at ``quat``.
 
     The point at angle θ is ``center + radius (cos(θ0 + θ) u + sin(θ0 + θ) w)``: the start
     is the circle's point at ``start_angle`` θ0, so the centre is
@@ -158,10 +170,14 @@ class InclinedCircle:
     Attributes:
         start: (3,) start point (the initial end-effector position) [m].
         quat: (4,) desired orientation (x y z w), constant.
-        radius: [m]. inclination: [rad] about the world x axis. period: one revolution at
-        full speed [s]. ramp: [s]. direction: +1 or -1 (sense of rotation). start_angle:
-        θ0 [rad]. excitation: sinusoids superposed on the radius and the orientation
-        (:class:`Excitation`), or None for the paper's circle at constant orientation.
+        radius: [m].
+        inclination: [rad] about the world x axis.
+        period: one revolution at full speed [s].
+        ramp: [s].
+        direction: +1 or -1 (sense of rotation).
+        start_angle: θ0 [rad].
+        excitation: sinusoids superposed on the radius and the orientation
+            (:class:`Excitation`), or None for the paper's circle at constant orientation.
     """
 
     start: np.ndarray
@@ -178,6 +194,7 @@ class InclinedCircle:
     _center: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        """Fix the plane's axes ``u``, ``w`` and the centre from ``start`` and θ0."""
         u = np.array([1.0, 0.0, 0.0])
         c, s = np.cos(self.inclination), np.sin(self.inclination)
         w = np.array([0.0, c, s])
@@ -207,6 +224,7 @@ class InclinedCircle:
         return Om * (t - 0.5 * T), Om, 0.0
 
     def __call__(self, t: float) -> Reference:
+        """The desired pose, twist and acceleration at time ``t`` [s] (world frame)."""
         th, dth, ddth = self.angle(t)
         c, s = np.cos(self.start_angle + th), np.sin(self.start_angle + th)
         u, w = self._u, self._w

@@ -40,9 +40,10 @@ def check_vector(x: Any, size: int, name: str) -> np.ndarray:
 
 
 def finite_or_null(x: Any) -> Any:
-    """``x`` ready for ``json.dumps(..., allow_nan=False)``: NaN and ±inf (undefined
-    figures, e.g. an error over an empty final second) as ``None`` (JSON ``null``), so that
-    any JSON reader takes the file.
+    """``x`` ready for ``json.dumps(..., allow_nan=False)``, non-finite floats as ``None``.
+
+    NaN and ±inf (undefined figures, e.g. an error over an empty final second) become
+    ``None`` (JSON ``null``), so that any JSON reader takes the file.
 
     Recurses into dicts, lists and tuples (a tuple becomes a list); numpy scalars become
     the Python numbers they hold. Anything else is returned as it is.
@@ -75,8 +76,10 @@ def check_type(x: Any, types: type | tuple[type, ...], name: str) -> Any:
 
 
 def real(x: Any, name: str) -> float:
-    """``x`` as a float (a real number, not a bool or a string), else :class:`ConfigError`;
-    NaN and infinities pass (callers check ranges)."""
+    """``x`` as a float (a real number, not a bool or a string), else :class:`ConfigError`.
+
+    NaN and infinities pass (callers check ranges).
+    """
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
         raise ConfigError(f"{name}: expected a number, got {type(x).__name__} {brief(x)}")
     return float(x)

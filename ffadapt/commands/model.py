@@ -10,6 +10,7 @@ from ..model import FreeFloatingRobot
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``model`` subparser to ``sub``, with :func:`run` as its ``func``."""
     p = sub.add_parser("model", help="print the model summary of a chaser URDF")
     p.add_argument(
         "urdf", nargs="?", default=None, help="URDF file (default: the paper's chaser in models/)"
@@ -27,6 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Print the summary of the paper's chaser or of ``args.urdf``; returns the exit code 0.
+
+    A URDF's warnings (e.g. about its inertias) are printed as ``warning:`` lines first.
+    """
     if args.urdf is None:
         robot = paper.load_paper_chaser()
         phi0 = paper.INITIAL_PHI

@@ -14,6 +14,7 @@ from ..outputs import check_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``replay`` subparser to ``sub``, with :func:`run` as its ``func``."""
     p = sub.add_parser(
         "replay",
         help="replay runs in meshcat (browser), or write them as one self-contained HTML file",
@@ -80,6 +81,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Write the ``--html`` file, or serve the replay live until Ctrl-C; returns the exit code 0.
+
+    Runs that stopped early are noted first; an ``--html`` path that is an input or someone
+    else's file is refused before anything is rendered.
+    """
     runs = replay.find_runs(args.run, args.urdf)
     if args.html is not None:  # before any rendering: an input or someone's file is refused
         inputs = [r.urdf for r in runs] + [r.source for r in runs if r.source is not None]

@@ -55,8 +55,9 @@ DEFAULT_PRIOR_STD = (100.0, 10.0, 10.0, 10.0, 30.0, 30.0, 30.0, 30.0, 30.0, 30.0
 
 
 class AccelerationBasedController(Controller):
-    """The torque of eqs. (9)-(12) with estimates identified from measured accelerations
-    (module docstring).
+    """The torque of eqs. (9)-(12) with estimates identified from measured accelerations.
+
+    The estimator is described in the module docstring.
 
     Args:
         robot, gains, a_hat0: as for :class:`~ffadapt.controllers.AdaptiveController`
@@ -91,6 +92,12 @@ class AccelerationBasedController(Controller):
         centering_gain: float = 0.0,
         regressor: Regressor | None = None,
     ) -> None:
+        """Build the non-adaptive torque law, check the estimator's settings, lay out the state.
+
+        Raises:
+            ConfigError: a setting is not finite or out of range, or ``prior_std`` or
+                ``effort_limits`` has a wrong shape or a non-positive entry.
+        """
         self.torque_law = AdaptiveController(
             robot, gains, a_hat0, adapt=False, reading=reading, dls_damping=dls_damping,
             nullspace_gain=nullspace_gain, centering_gain=centering_gain, regressor=regressor,
@@ -139,14 +146,18 @@ class AccelerationBasedController(Controller):
 
     # ------------------------------------------------------------------ interface
     def state_size(self) -> int:
+        """Size of the state: the torque law's, then 2 (6+n) + 2 n + p² for the estimator."""
         return self._size
 
     def parameter_estimate(self, state: np.ndarray) -> np.ndarray:
+        """(p,) the estimate ``a_hat``, the first ``p`` entries of ``state``."""
         return state[: self.p]
 
     def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
-        """The torque law's initial state, the first measured velocity, zero filters and
-        torque, ``P_0 = diag(prior_std²)``."""
+        """The initial state: the first measured velocity, zero filters and torque, and ``P_0``.
+
+        The torque law's part is its own initial state; ``P_0 = diag(prior_std²)``.
+        """
         x = np.zeros(self._size)
         x[self._law] = self.torque_law.initial_state(measurement, reference)
         x[self._v_prev] = measurement.v
@@ -156,6 +167,14 @@ class AccelerationBasedController(Controller):
     def compute(
         self, measurement: Measurement, reference: Reference, state: np.ndarray
     ) -> ControlOutput:
+        """The torque law's torque at ``a_hat``, and the state's one-sample change / Δ.
+
+        The change is the torque law's own rate times Δ plus the estimator's steps 1-2
+        (module docstring); ``a_hat`` in the output is the estimate the torque used.
+
+        Raises:
+            ConfigError: ``state`` does not have :meth:`state_size` entries.
+        """
         state = np.asarray(state, dtype=float)
         if state.shape != (self._size,):
             raise ConfigError(f"state: shape {state.shape} but expected ({self._size},)")
@@ -174,8 +193,10 @@ class AccelerationBasedController(Controller):
 
     # ------------------------------------------------------------------ estimator
     def _identify(self, m: Measurement, state: np.ndarray, new: np.ndarray) -> None:
-        """Steps 1-2 of the module docstring, from ``state`` into the next state ``new``
-        (its estimate, filters and ``P``)."""
+        """Steps 1-2 of the module docstring, from ``state`` into the next state ``new``.
+
+        Writes the estimate, the filters and ``P`` of ``new``.
+        """
         a = 1.0 - self._alpha
         vdot_raw = (m.v - state[self._v_prev]) / self.control_period
         vdot_f = a * state[self._vdot_f] + self._alpha * vdot_raw
