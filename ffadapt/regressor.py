@@ -117,7 +117,9 @@ class Regressor:
             (default: base, then target — the paper's ``a = [a_base, a_target]``).
     """
 
-    def __init__(self, robot: FreeFloatingRobot, uncertain_links: tuple[str, ...] | None = None):
+    def __init__(
+        self, robot: FreeFloatingRobot, uncertain_links: tuple[str, ...] | None = None
+    ) -> None:
         """Build the known model (uncertain links massless), its ``Data`` and the work buffers."""
         check_type(robot, FreeFloatingRobot, "robot")
         if uncertain_links is None:

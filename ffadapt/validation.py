@@ -10,14 +10,16 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from .exceptions import ConfigError, StateError
 
+_T = TypeVar("_T")
 
-def check_vector(x: Any, size: int, name: str) -> np.ndarray:
+
+def check_vector(x: object, size: int, name: str) -> np.ndarray:
     """``x`` as a float array of shape ``(size,)`` with finite entries.
 
     Args:
@@ -59,13 +61,13 @@ def finite_or_null(x: Any) -> Any:
     return x
 
 
-def brief(x: Any, width: int = 60) -> str:
+def brief(x: object, width: int = 60) -> str:
     """A one-line ``repr`` of ``x`` of at most ``width`` characters, for messages."""
     text = " ".join(repr(x).split())
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def check_type(x: Any, types: type | tuple[type, ...], name: str) -> Any:
+def check_type(x: _T, types: type | tuple[type, ...], name: str) -> _T:
     """``x`` if it is an instance of ``types``, else :class:`ConfigError` naming ``name``."""
     if not isinstance(x, types):
         expected = (
@@ -75,7 +77,7 @@ def check_type(x: Any, types: type | tuple[type, ...], name: str) -> Any:
     return x
 
 
-def real(x: Any, name: str) -> float:
+def real(x: object, name: str) -> float:
     """``x`` as a float (a real number, not a bool or a string), else :class:`ConfigError`.
 
     NaN and infinities pass (callers check ranges).

@@ -12,6 +12,7 @@ import io
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import meshcat
@@ -104,7 +105,7 @@ class _Overlap:
         frames: (F,) the sample indices shown.
     """
 
-    def __init__(self, run: Run, urdf: Any, frames: np.ndarray) -> None:
+    def __init__(self, run: Run, urdf: Path, frames: np.ndarray) -> None:
         from ..collision import clearance_of
         from ..model import FreeFloatingRobot
 

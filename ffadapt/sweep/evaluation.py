@@ -11,11 +11,14 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from ..exceptions import ConfigError, FFAdaptError
 from .config import SweepConfig
 from .draws import Draw, draw_parameters, make_draw
+
+if TYPE_CHECKING:
+    from ..scenarios import Scenario
 
 RUNS = ("adaptive", "non_adaptive")
 #: the simulation metrics recorded for every run (NaN where undefined); an evaluator's other
@@ -74,7 +77,7 @@ Evaluator = Callable[[Draw, bool, SweepConfig], Outcome]
 
 
 @functools.lru_cache(maxsize=4)
-def _scenario(name: str) -> Any:
+def _scenario(name: str) -> Scenario:
     from ..scenarios import get_scenario
 
     return get_scenario(name)
