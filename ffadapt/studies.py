@@ -46,7 +46,7 @@ class NoiseStudy:
     def median(self, run: str, key: str) -> dict[float, float]:
         """Per scale, the median of ``key`` over the seeds of controller ``run``.
 
-        A diverged run counts as +inf.
+        A diverged run, or one whose figure is undefined, counts as +inf (never dropped).
         """
         out = {}
         for scale in self.settings["scales"]:
