@@ -193,6 +193,8 @@ def _section_iv(
             "inclination": float(np.deg2rad(30.0)),
             "period": 30.0,
             "ramp": 2.0,
+            "direction": paper.CIRCLE_DIRECTION,
+            "start_angle": float(paper.CIRCLE_START_ANGLE),
         },
         duration=duration,
         dt=dt,
@@ -225,9 +227,11 @@ def paper_scenario(
     * start: base at the origin, attitude :data:`ffadapt.paper.INITIAL_BASE_POSE`, joints
       at :data:`ffadapt.paper.INITIAL_PHI`, at rest (zero momentum);
     * circle: 0.30 m, 30 deg about the world x axis, through the initial end-effector
-      position (the centre 0.30 m along -x from it), one revolution per 30 s at full speed,
-      reached by a 2 s smoothstep ramp of the angular rate; desired orientation constant
-      (the initial one);
+      position, which is the circle's point at :data:`ffadapt.paper.CIRCLE_START_ANGLE`
+      (0.54 rad past the point nearest the base), traversed with direction
+      :data:`ffadapt.paper.CIRCLE_DIRECTION`, one revolution per 30 s at full speed, reached
+      by a 2 s smoothstep ramp of the angular rate; desired orientation constant (the
+      initial one);
     * duration 32 s (one revolution); rows recorded every 10 ms.
     """
     return _section_iv(

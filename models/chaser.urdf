@@ -13,33 +13,39 @@
     target   140 kg, I = diag(18, 20, 22) kg m^2 about its centre of mass,
              centre of mass (0.05, 0, -0.05) m off the geometric centre (Table VI); zero in
              the planned model.
+  Each of base and target keeps ONE <inertial> with exactly these numbers (Pinocchio and the
+  regressor treat each as one rigid body); the shapes below are geometry only.
 
-  Assumptions (the paper does not give them):
-    * Base and target are boxes of 1.014 x 0.926 x 0.828 m: the uniform box of that size has
-      exactly the principal inertias of Tables III and IV for its mass (and of 0.8 x Table
-      III for 0.8 x its mass), so the visual size
-      agrees with the inertia. Link frames of base and target sit at the box centres.
-    * The arm is mounted on the base's +z face, 0.30 m towards +x from the centre, on a 5 cm
-      flange (joint 1 at z = 0.464 m in the base frame).
-    * Joint-to-joint distances along the arm [m]: 0.20, 0.40, 0.30, 0.30, 0.40, 0.10, then
-      0.10 from joint 7 to the tool flange (link "ee"): 1.80 m from mount to flange.
+  Assumptions (the paper does not give them; docs/modelling.md says why):
+    * Base and target are thin-walled box shells of 0.805 x 0.719 x 0.625 m: a box
+      whose mass sits in its six walls (uniform areal density, the structure panels with the
+      equipment mounted on them) has exactly the principal inertias of Tables III and IV
+      about its centre for this size (and of 0.8 x Table III for 0.8 x the mass). A solid
+      box would need 1.014 x 0.926 x 0.828 m. The centres of mass sit 7 cm off the box
+      centres (Tables V, VI): an unevenly loaded wall, not drawn.
+    * The arm is mounted on the base's +z face above the base's centre of mass (x = 0.05 m,
+      y = 0), on a 5 cm flange (joint 1 at z = 0.3625 m in the base frame): the base turns
+      about that axis while the arm follows the circle, and joint 1 takes the turn.
+    * Joint-to-joint distances along the arm [m]: 0.22, 0.68, 0.68, 0.56, 0.56, 0.15, then
+      0.1 from joint 7 to the tool flange (link "ee"): 2.95 m from mount to flange.
     * Joint axes at zero configuration (arm straight up along the base z axis):
       roll joints 1, 3, 5 about the link's long axis (z); pitch joints 2, 4, 6 about y;
-      pitch joint 7 about x, perpendicular to the link and to joint 6 (a two-axis wrist,
-      which keeps the generalised Jacobian away from the singularity of parallel
-      wrist pitches).
-    * The target is grasped rigidly with its geometric centre 0.464 m beyond the flange
-      along the flange z axis (half its 0.828 m depth plus a 5 cm gripper gap), its axes
-      aligned with the flange.
-    * Limits: joint 1 (the shoulder roll) +-720 deg (two turns of cable wrap: tracking the
-      paper's circle turns the base about this axis by about one turn per revolution, see
-      README), roll joints 3 and 5 +-270 deg, pitch joints +-170 deg; 1.5 rad/s, 50 N m.
+      pitch joint 7 about x, perpendicular to the link and to joint 6 (a two-axis wrist).
+    * The target is grasped rigidly on its top face: its geometric centre 0.3625 m beyond the
+      flange along the flange z axis (half its 0.625 m height plus a 5 cm gripper gap), turned
+      by 1.22 rad about that axis.
+    * Limits: joint 1 (the shoulder roll) +-720 deg (two turns of cable wrap: the base turns
+      by more than one turn about it per revolution of the circle), roll joints 3 and 5
+      +-270 deg, the wrist pitch 7 +-170 deg. The pitch joints 2, 4 and 6 have ranges
+      [-1.33, 2.967], [0.15, 2.95] and [-1.72, 2.68] rad: the mid-range, which the practical scenario's
+      null-space term steers towards, is the working posture of the default run (a straight
+      arm, the mid-range of symmetric limits, is singular). 1.5 rad/s, 50 N m.
   The end-effector link for control is "ee" (massless tool frame on link 7).
-  Geometry is primitive shapes only (boxes, cylinders, spheres): no meshes are needed.
+  Every link has collision shapes equal to its visuals (ffadapt.collision measures the
+  clearance between them). Geometry is primitive shapes only: no meshes are needed.
 -->
 <robot name="ffadapt_chaser">
   <material name="gold"><color rgba="0.85 0.68 0.25 1.0"/></material>
-  <material name="panel"><color rgba="0.10 0.20 0.55 1.0"/></material>
   <material name="arm"><color rgba="0.80 0.80 0.82 1.0"/></material>
   <material name="joint"><color rgba="0.25 0.25 0.28 1.0"/></material>
   <material name="target"><color rgba="0.70 0.25 0.20 1.0"/></material>
@@ -53,173 +59,202 @@
       <inertia ixx="17.28" ixy="0.0" ixz="0.0" iyy="19.2" iyz="0.0" izz="21.12"/>
     </inertial>
     <visual>
+      <!-- thin-walled shell with the inertia of Table III x 0.8 -->
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="1.014 0.926 0.828"/></geometry>
+      <geometry><box size="0.805 0.719 0.625"/></geometry>
       <material name="gold"/>
     </visual>
-    <visual>
-      <!-- solar panel wing (visual only, massless) -->
-      <origin xyz="0 1.263 0" rpy="0 0 0"/>
-      <geometry><box size="0.60 1.60 0.02"/></geometry>
-      <material name="panel"/>
-    </visual>
-    <visual>
-      <origin xyz="0 -1.263 0" rpy="0 0 0"/>
-      <geometry><box size="0.60 1.60 0.02"/></geometry>
-      <material name="panel"/>
-    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.805 0.719 0.625"/></geometry>
+    </collision>
     <visual>
       <!-- arm mounting flange -->
-      <origin xyz="0.30 0 0.439" rpy="0 0 0"/>
+      <origin xyz="0.05 0 0.3375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.08" length="0.05"/></geometry>
       <material name="joint"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="1.014 0.926 0.828"/></geometry>
+      <origin xyz="0.05 0 0.3375" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.08" length="0.05"/></geometry>
     </collision>
   </link>
 
-  <!-- ===================== arm ===================== -->
   <joint name="joint1" type="revolute">  <!-- roll -->
     <parent link="base"/>
     <child link="link1"/>
-    <origin xyz="0.30 0 0.464" rpy="0 0 0"/>
+    <origin xyz="0.05 0 0.3625" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-12.566" upper="12.566" velocity="1.5" effort="50"/>
   </joint>
   <link name="link1">
     <inertial>
-      <origin xyz="0 0 0.10" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <mass value="3.3"/>
       <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.10" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.055" length="0.20"/></geometry>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.055" length="0.22"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.055" length="0.22"/></geometry>
+    </collision>
   </link>
 
-  <joint name="joint2" type="revolute">  <!-- pitch -->
+  <joint name="joint2" type="revolute">  <!-- pitch (shoulder) -->
     <parent link="link1"/>
     <child link="link2"/>
-    <origin xyz="0 0 0.20" rpy="0 0 0"/>
+    <origin xyz="0 0 0.22" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+    <limit lower="-1.33" upper="2.967" velocity="1.5" effort="50"/>
   </joint>
   <link name="link2">
     <inertial>
-      <origin xyz="0 0 0.20" rpy="0 0 0"/>
+      <origin xyz="0 0 0.34" rpy="0 0 0"/>
       <mass value="3.3"/>
       <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="1.5708 0 0"/>
-      <geometry><cylinder radius="0.065" length="0.14"/></geometry>
+      <geometry><cylinder radius="0.062" length="0.13"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.062" length="0.13"/></geometry>
+    </collision>
     <visual>
-      <origin xyz="0 0 0.20" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.40"/></geometry>
+      <origin xyz="0 0 0.34" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.68"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.34" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.68"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint3" type="revolute">  <!-- roll -->
     <parent link="link2"/>
     <child link="link3"/>
-    <origin xyz="0 0 0.40" rpy="0 0 0"/>
+    <origin xyz="0 0 0.68" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-4.712" upper="4.712" velocity="1.5" effort="50"/>
   </joint>
   <link name="link3">
     <inertial>
-      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <origin xyz="0 0 0.34" rpy="0 0 0"/>
       <mass value="3.3"/>
       <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.15" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.30"/></geometry>
+      <origin xyz="0 0 0.34" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.68"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.34" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.68"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint4" type="revolute">  <!-- pitch (elbow) -->
     <parent link="link3"/>
     <child link="link4"/>
-    <origin xyz="0 0 0.30" rpy="0 0 0"/>
+    <origin xyz="0 0 0.68" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+    <limit lower="0.15" upper="2.95" velocity="1.5" effort="50"/>
   </joint>
   <link name="link4">
     <inertial>
-      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <origin xyz="0 0 0.28" rpy="0 0 0"/>
       <mass value="3.3"/>
       <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="1.5708 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.13"/></geometry>
+      <geometry><cylinder radius="0.057" length="0.12"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.057" length="0.12"/></geometry>
+    </collision>
     <visual>
-      <origin xyz="0 0 0.15" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.30"/></geometry>
+      <origin xyz="0 0 0.28" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.56"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.28" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.56"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint5" type="revolute">  <!-- roll -->
     <parent link="link4"/>
     <child link="link5"/>
-    <origin xyz="0 0 0.30" rpy="0 0 0"/>
+    <origin xyz="0 0 0.56" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-4.712" upper="4.712" velocity="1.5" effort="50"/>
   </joint>
   <link name="link5">
     <inertial>
-      <origin xyz="0 0 0.20" rpy="0 0 0"/>
+      <origin xyz="0 0 0.28" rpy="0 0 0"/>
       <mass value="3.3"/>
       <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.20" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.40"/></geometry>
+      <origin xyz="0 0 0.28" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.56"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.28" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.56"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint6" type="revolute">  <!-- pitch (wrist) -->
     <parent link="link5"/>
     <child link="link6"/>
-    <origin xyz="0 0 0.40" rpy="0 0 0"/>
+    <origin xyz="0 0 0.56" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
+    <limit lower="-1.72" upper="2.68" velocity="1.5" effort="50"/>
   </joint>
   <link name="link6">
     <inertial>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0 0 0.075" rpy="0 0 0"/>
       <mass value="3.3"/>
       <inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="1.5708 0 0"/>
-      <geometry><cylinder radius="0.055" length="0.12"/></geometry>
+      <geometry><cylinder radius="0.052" length="0.11"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.052" length="0.11"/></geometry>
+    </collision>
     <visual>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.10"/></geometry>
+      <origin xyz="0 0 0.075" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.15"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.075" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.15"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint7" type="revolute">  <!-- pitch (wrist), perpendicular to joint 6 -->
     <parent link="link6"/>
     <child link="link7"/>
-    <origin xyz="0 0 0.10" rpy="0 0 0"/>
+    <origin xyz="0 0 0.15" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>
   </joint>
@@ -234,18 +269,26 @@
       <geometry><cylinder radius="0.05" length="0.11"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 1.5708 0"/>
+      <geometry><cylinder radius="0.05" length="0.11"/></geometry>
+    </collision>
     <visual>
       <origin xyz="0 0 0.05" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.10"/></geometry>
+      <geometry><cylinder radius="0.04" length="0.1"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.1"/></geometry>
+    </collision>
   </link>
 
   <!-- tool flange: the end-effector frame tracked by the controller (massless) -->
   <joint name="ee_fixed" type="fixed">
     <parent link="link7"/>
     <child link="ee"/>
-    <origin xyz="0 0 0.10" rpy="0 0 0"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/>
   </joint>
   <link name="ee">
     <visual>
@@ -253,13 +296,17 @@
       <geometry><box size="0.16 0.16 0.05"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.025" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.16 0.05"/></geometry>
+    </collision>
   </link>
 
   <!-- ===================== grasped target ===================== -->
   <joint name="grasp" type="fixed">
     <parent link="ee"/>
     <child link="target"/>
-    <origin xyz="0 0 0.464" rpy="0 0 0"/>
+    <origin xyz="0 0 0.3625" rpy="0 0 1.22"/>
   </joint>
   <link name="target">
     <inertial>
@@ -269,13 +316,14 @@
       <inertia ixx="18.0" ixy="0.0" ixz="0.0" iyy="20.0" iyz="0.0" izz="22.0"/>
     </inertial>
     <visual>
+      <!-- thin-walled shell with the inertia of Table IV -->
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="1.014 0.926 0.828"/></geometry>
+      <geometry><box size="0.805 0.719 0.625"/></geometry>
       <material name="target"/>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="1.014 0.926 0.828"/></geometry>
+      <geometry><box size="0.805 0.719 0.625"/></geometry>
     </collision>
   </link>
 </robot>

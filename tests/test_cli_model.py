@@ -36,6 +36,14 @@ def test_model_summary(capsys: pytest.CaptureFixture[str]) -> None:
     q_i, _ = robot.to_inverted(q_b)
     H = compute_dynamics(robot, q_i, np.zeros(6 + robot.n)).H
     assert summary_cond(out) == pytest.approx(np.linalg.cond(H), rel=1e-3)  # %.4g rounding
+    # the clearance at the start, as printed (4 significant digits), and its pair
+    from ffadapt.collision import Clearance
+
+    distance, pair = Clearance(robot).at(q_b)
+    match = re.search(r"clearance = ([0-9.e+-]+) m \((\w+) - (\w+);", out)
+    assert match, out
+    assert float(match.group(1)) == pytest.approx(distance, rel=1e-3)
+    assert (match.group(2), match.group(3)) == pair and distance >= 0.02
 
 
 def test_model_summary_of_a_file(capsys: pytest.CaptureFixture[str]) -> None:

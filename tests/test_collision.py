@@ -98,6 +98,32 @@ def test_neighbours_and_shapes_of_one_body_are_not_measured() -> None:
     assert d > 0 and pair == ("base", "tip")
 
 
+def test_shipped_chaser_pairs_are_all_non_neighbouring_bodies() -> None:
+    """Every measured pair of the shipped chaser joins two bodies that are not parent and
+    child, and every pair of shapes on such bodies is measured."""
+    robot = load_paper_chaser()
+    clearance = Clearance(robot)
+    gm, model = clearance.geometry_model, robot.base_model
+    joints = [g.parentJoint for g in gm.geometryObjects]
+    measured = {(p.first, p.second) for p in gm.collisionPairs}
+    for i in range(len(joints)):
+        for j in range(i + 1, len(joints)):
+            a, b = joints[i], joints[j]
+            neighbours = a == b or model.parents[a] == b or model.parents[b] == a
+            names = (clearance.links[i], clearance.links[j])
+            assert ((i, j) in measured) == (not neighbours), names
+    linked = {frozenset(p) for p in clearance.pairs}
+    assert frozenset(("base", "target")) in linked
+    assert frozenset(("link5", "target")) in linked  # link 7's body holds the target
+    assert frozenset(("link6", "target")) not in linked  # they share joint 7
+
+
+def test_every_link_of_the_shipped_chaser_has_collision_shapes() -> None:
+    robot = load_paper_chaser()
+    links = {link.name for link in robot.urdf.robot.links if link.collisions}
+    assert links == {link.name for link in robot.urdf.robot.links}
+
+
 def test_clearance_is_invariant_under_a_rigid_motion_of_the_whole_robot(rng) -> None:
     """Moving and turning the base (the whole robot with it) changes no distance."""
     robot = load_paper_chaser()
@@ -107,8 +133,9 @@ def test_clearance_is_invariant_under_a_rigid_motion_of_the_whole_robot(rng) -> 
     for _ in range(5):
         pose = pin.SE3ToXYZQUAT(pin.SE3.Random())
         d = clearance.distances(robot.base_configuration(pose, phi))
-        # GJK tolerance on shapes a metre across, in another frame: round-off well under 1e-8
-        np.testing.assert_allclose(d, ref, atol=1e-8)
+        # coal's GJK stops within its tolerance (1e-6) of the distance between curved shapes
+        # (the links' cylinders): measured differences up to 1.5e-6 m between poses
+        np.testing.assert_allclose(d, ref, atol=1e-5)
 
 
 def test_along_agrees_with_at(rng) -> None:
@@ -119,7 +146,10 @@ def test_along_agrees_with_at(rng) -> None:
     phi = np.array([q[7:] for q in rows])
     d, pairs = clearance.along(base_pose, phi)
     for q, dk, pk in zip(rows, d, pairs):
-        assert (dk, pk) == clearance.at(q)
+        dq, pq = clearance.at(q)
+        # GJK starts from the previous call's guess: the same query may differ in the last
+        # digits (measured 4e-13 m)
+        assert pk == pq and dk == pytest.approx(dq, abs=1e-9)
 
 
 def test_shipped_chaser_start_is_clear() -> None:
@@ -191,10 +221,12 @@ def test_a_run_records_its_clearance_and_closest_pair() -> None:
     scenario = practical_scenario()
     run = simulate(scenario, adapt=True, duration=0.05).run
     expected, pairs = Clearance(scenario.robot).along(run.base_pose, run.phi)
-    np.testing.assert_array_equal(run.clearance, expected)
+    # GJK starts from the previous query's guess: the last digits may differ (measured 4e-13)
+    np.testing.assert_allclose(run.clearance, expected, rtol=0, atol=1e-9)
     closest = run.metadata["min_clearance"]
     k = int(np.argmin(expected))
-    assert closest == {"distance_m": expected[k], "pair": list(pairs[k]), "t": run.t[k]}
+    assert closest["pair"] == list(pairs[k]) and closest["t"] == run.t[k]
+    assert closest["distance_m"] == pytest.approx(expected[k], abs=1e-9)
     assert closest["distance_m"] >= 0.02
 
 

@@ -20,7 +20,8 @@ from ffadapt.urdf import UnlimitedJointWarning
 CHASER = paper.CHASER_URDF.read_text(encoding="utf-8")
 LINK_INERTIA = '<inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>'
 BASE_INERTIA = '<inertia ixx="17.28" ixy="0.0" ixz="0.0" iyy="19.2" iyz="0.0" izz="21.12"/>'
-PITCH_LIMIT = '<limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>'
+#: joint 2's limit in the shipped chaser (the first pitch joint)
+PITCH_LIMIT = '<limit lower="-1.33" upper="2.967" velocity="1.5" effort="50"/>'
 ANTENNA = (
     '<link name="antenna"/>'
     '<joint name="antenna_mount" type="fixed"><parent link="base"/><child link="antenna"/>'
