@@ -191,9 +191,9 @@ def non_adaptive_run(scenario):
 @pytest.mark.slow
 def test_adaptation_beats_no_adaptation(scenario, non_adaptive_run) -> None:
     """Default scenario and duration, paper's Γ⁻¹, the same start: adaptation lowers the
-    final-second RMS position error (measured 3.34 mm against 14.0 mm, 4.2x; README). The
-    issue's 10x goal is not reached with Γ⁻¹ as printed in 32 s; the next test shows it with
-    ten times faster adaptation."""
+    final-second RMS position error (measured 5.92 mm against 21.5 mm, 3.6x, with the scene
+    of docs/modelling.md). The issue's 10x goal is not reached with Γ⁻¹ as printed in 32 s;
+    the next test asks for it with ten times faster adaptation."""
     adaptive = simulate(scenario, adapt=True)
     assert adaptive.complete, adaptive.message
     assert non_adaptive_run.complete, non_adaptive_run.message
