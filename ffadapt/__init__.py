@@ -4,6 +4,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from .collision import Clearance
 from .controllers import AdaptiveController, Controller, ControlOutput, Measurement, Reference
 from .dynamics import Dynamics, compute_dynamics
 from .exceptions import (
@@ -27,6 +28,7 @@ from .simulation import SimulationResult, Simulator, simulate
 
 __all__ = [
     "AdaptiveController",
+    "Clearance",
     "ConfigError",
     "ControlOutput",
     "Controller",
