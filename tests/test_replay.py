@@ -274,10 +274,13 @@ def test_interpenetrating_bodies_are_drawn_red_while_they_overlap(
         clip = clips[f"/meshcat/adaptive/overlap/{j}"]
         visible = np.array(clip.tracks["visible"].values)
         np.testing.assert_array_equal(visible[: len(tr.frames)], overlap[tr.frames])
-        # posed as the body: the base's box at the base pose (its frame is the box centre)
+        # posed as the body: the base's shape at the base pose composed with the shape's
+        # placement on the base link (the free flyer's frame is the base link's)
         link = tr.overlap.clearance.links[j]
         if link == "base":
-            np.testing.assert_allclose(clip.tracks["position"].values[0], run["base_pose"][0, :3],
+            obj = tr.overlap.clearance.geometry_model.geometryObjects[j]
+            expected = pin.XYZQUATToSE3(run["base_pose"][0]) * obj.placement
+            np.testing.assert_allclose(clip.tracks["position"].values[0], expected.translation,
                                        atol=1e-12)  # fmt: skip
     page = R.write_html(runs, tmp_path / "r.html").read_text()
     assert "bodies interpenetrating (contact is not modelled)" in page

@@ -20,7 +20,8 @@ from ffadapt.urdf import UnlimitedJointWarning
 CHASER = paper.CHASER_URDF.read_text(encoding="utf-8")
 LINK_INERTIA = '<inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>'
 BASE_INERTIA = '<inertia ixx="17.28" ixy="0.0" ixz="0.0" iyy="19.2" iyz="0.0" izz="21.12"/>'
-PITCH_LIMIT = '<limit lower="-2.967" upper="2.967" velocity="1.5" effort="50"/>'
+#: joint 2's limit in the shipped chaser (the first pitch joint)
+PITCH_LIMIT = '<limit lower="-1.33" upper="2.967" velocity="1.5" effort="50"/>'
 ANTENNA = (
     '<link name="antenna"/>'
     '<joint name="antenna_mount" type="fixed"><parent link="base"/><child link="antenna"/>'
@@ -155,13 +156,13 @@ def test_not_one_tree(tmp_path: Path) -> None:
         (substitute('<parent link="link1"/>', '<parent link="link3"/>'), ("cycle", "'base'")),
         (substitute('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'), ("'joint1'", "axis")),
         (substitute('<axis xyz="0 0 1"/>', '<axis xyz="0 0"/>'), ("'joint1'", "axis")),
-        (substitute('lower="-2.967"', 'lower="3.5"'), ("'joint2'", "lower limit 3.5")),
+        (substitute('lower="-1.33"', 'lower="3.5"'), ("'joint2'", "lower limit 3.5")),
         (substitute('effort="50"', 'effort="-5"'), ("'joint1'", "negative effort")),
         (
-            substitute('<box size="1.014 0.926 0.828"/>', '<box size="1 1"/>'),
+            substitute('<box size="0.805 0.719 0.625"/>', '<box size="1 1"/>'),
             ("'base'", "box size"),
         ),
-        (substitute('radius="0.055" length="0.20"', 'radius="-1" length="0.20"'), ("cylinder",)),
+        (substitute('radius="0.055" length="0.22"', 'radius="-1" length="0.22"'), ("cylinder",)),
         (substitute('<link name="link3">', '<link name="link2">'), ("two links", "'link2'")),
     ],
 )
