@@ -1,0 +1,48 @@
+# ffadapt's compiled core (cpp/README.md). Built by scikit-build-core during pip install;
+# FFADAPT_BUILD_CORE=OFF (environment variable FFADAPT_BUILD_CORE=0) installs the pure Python
+# package without asking for a C++ compiler.
+cmake_minimum_required(VERSION 3.18)
+project(ffadapt LANGUAGES NONE)
+
+option(FFADAPT_BUILD_CORE "Build the compiled closed-loop core ffadapt._core" ON)
+if(NOT FFADAPT_BUILD_CORE)
+  message(STATUS "ffadapt: FFADAPT_BUILD_CORE is off, installing without the compiled core")
+  return()
+endif()
+
+enable_language(CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+# Pinocchio's headers, libraries and CMake package come with the pin wheel (cmeel.prefix)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c "import cmeel; print(cmeel.__path__[0] + '.prefix')"
+  OUTPUT_VARIABLE CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
+list(APPEND CMAKE_PREFIX_PATH "${CMEEL_PREFIX}")
+find_package(nanobind CONFIG REQUIRED)
+find_package(pinocchio REQUIRED)
+
+# NOMINSIZE: nanobind compiles with -Os otherwise (aba 20 us instead of 2.3 us)
+nanobind_add_module(_core NOMINSIZE
+  cpp/bindings.cpp
+  cpp/src/model.cpp
+  cpp/src/regressor.cpp
+  cpp/src/controller.cpp
+  cpp/src/trajectory.cpp
+  cpp/src/plant.cpp
+  cpp/src/simulator.cpp)
+target_include_directories(_core PRIVATE cpp/include)
+target_link_libraries(_core PRIVATE pinocchio::pinocchio)
+# the libraries are found in site-packages/cmeel.prefix/lib, beside the installed package
+# (the build environment's absolute path is gone after an isolated build)
+set_target_properties(_core PROPERTIES
+  INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib"
+  BUILD_WITH_INSTALL_RPATH OFF)
+install(TARGETS _core LIBRARY DESTINATION ffadapt)

@@ -1,0 +1,164 @@
+//
+// ffadapt compiled core: the paper's acceleration-free adaptive controller, eqs. (9)-(14)
+// (ffadapt/controllers/adaptive.py, same names, same two readings).
+//
+
+#ifndef FFADAPT_CONTROLLER_HPP
+#define FFADAPT_CONTROLLER_HPP
+
+#include "ffadapt/fwd.hpp"
+#include "ffadapt/regressor.hpp"
+
+#include <Eigen/Householder>
+#include <Eigen/QR>
+#include <Eigen/SVD>
+
+namespace ffadapt
+{
+  /// \brief Desired end-effector motion at one instant (world frame): pose x y z qx qy qz qw,
+  ///        twist (linear velocity of the origin, angular velocity) and its derivative.
+  struct Reference
+  {
+    Vector7d pose;
+    Vector6d twist;
+    Vector6d accel;
+  };
+
+  /// \brief (11) as the exact-passivity reading (phidot_r a controller state) or as printed.
+  enum class Reading
+  {
+    Exact,
+    Printed
+  };
+
+  /// \brief Gains and options of the controller; joint quantities in URDF order and sign.
+  struct ControllerSettings
+  {
+    Matrix6d K_v;       ///< (9) output error gain [1/s]
+    Matrix6d Lambda;    ///< (11) Cartesian reference-error gain
+    MatrixXd Lambda_q;  ///< (12) (n, n) joint reference-error gain, URDF joint order
+    MatrixXd Gamma_inv; ///< (13) (p, p) adaptation gain
+    VectorXd a_hat0;    ///< (p,) initial estimate (the planned model)
+    bool adapt = true;  ///< integrate (13); false freezes a_hat (the non-adaptive baseline)
+    Reading reading = Reading::Exact;
+    double dls_damping = 1e-6;   ///< λ of the damped least-squares inverse [kg m]
+    double nullspace_gain = 0.0; ///< K_n [1/s]
+    double centering_gain = 0.0; ///< K_c [rad^2/s]
+    /// (n,) joint-range middle and weight 1/half-range² of the centring rate, inverted chain's
+    /// coordinates (φ' = -reversed(φ)); weight 0 for an unlimited joint
+    VectorXd mid, centering_weight;
+  };
+
+  /// \brief What the controller returns at one instant.
+  struct ControlOutput
+  {
+    VectorXd tau;              ///< (n,) joint torques, URDF order and sign [N m]
+    VectorXd tau_inv;          ///< (n,) the same on the inverted chain (reversed, opposite sign)
+    VectorXd state_derivative; ///< rate of [a_hat; phidot_r] (exact) or [a_hat] (printed)
+    VectorXd reference_velocity; ///< (nv,) v_r = [eta; phidot_r], LOCAL
+  };
+
+  ///
+  /// \brief Eqs. (9)-(14) on the inverted chain, LOCAL frame; read beside §III-A and the
+  ///        Python reference's module docstring (frames, readings, DLS residual).
+  ///
+  /// State: [a_hat (p), phidot_r (n)] in the exact reading, [a_hat] in the printed one.
+  /// All workspaces are allocated by the constructor; compute() allocates nothing.
+  ///
+  class AdaptiveController
+  {
+  public:
+    AdaptiveController(const Regressor & regressor, const ControllerSettings & settings);
+
+    int n() const
+    {
+      return n_;
+    }
+    int p() const
+    {
+      return p_;
+    }
+    int stateSize() const
+    {
+      return p_ + (settings_.reading == Reading::Exact ? n_ : 0);
+    }
+    const ControllerSettings & settings() const
+    {
+      return settings_;
+    }
+
+    /// \brief [a_hat0, phidot_r(0)] with phidot_r(0) = -H_em^+ H_e eta(0) (11b); [a_hat0] in
+    ///        the printed reading.
+    void initialState(
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      const Reference & ref,
+      Eigen::Ref<VectorXd> state);
+
+    /// \brief Torques (12), reference velocity, and the state rate: (13) and phiddot_r (11a).
+    ///
+    /// \param[in] q (7+n,) measured end-effector pose and joint angles of the inverted chain.
+    /// \param[in] v (6+n,) measured end-effector twist (LOCAL) and joint rates.
+    /// \param[in] ref desired end-effector motion (world frame).
+    /// \param[in] state controller state (stateSize()).
+    /// \param[out] out torques and rates (sized by the constructor's caller or here once).
+    void compute(
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      const Reference & ref,
+      const Eigen::Ref<const VectorXd> & state,
+      ControlOutput & out);
+
+    /// \brief Median time [s] of one compute() at (q, v, ref, state), over repeat samples of
+    ///        calls calls each.
+    double timeCompute(
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      const Reference & ref,
+      const Eigen::Ref<const VectorXd> & state,
+      int calls,
+      int repeat);
+
+  private:
+    /// \brief Check the measurement as the Python reference does (StateError messages).
+    void checkMeasurement(
+      const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v) const;
+
+    /// \brief (9)-(10) in the world frame, returned in the LOCAL frame with exact derivative:
+    ///        eta_L = R^T eta_w, etadot_L = R^T etadot_w - omega_L x eta_L (blockwise), and
+    ///        the Cartesian term R^T Λ s_w (s_w = twist_d + K_v x_tilde - xdot_w).
+    void outputReference(
+      const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
+      const Reference & ref);
+
+    /// \brief The joint-centring rate phidot_c = -K_c W (φ' - φ'_mid) [rad/s].
+    void centeringRate(const Eigen::Ref<const VectorXd> & q);
+
+    /// \brief H_em^+ R for the k columns of R (6, k), H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1:
+    ///        for λ > 0 the first n entries of the minimum-norm solution of [H_em, λ I] y = r
+    ///        (Householder QR of the transpose: the LAPACK gels of the reference), for λ = 0
+    ///        the pseudo-inverse from the SVD (SingularityError when rank deficient).
+    void dlsSolve(const Eigen::Ref<const MatrixXd> & H_em, int k);
+
+    Regressor regressor_;
+    ControllerSettings settings_;
+    int n_, p_, nv_;
+    MatrixXd Lambda_q_inv_; // Λ_q on the inverted chain (reversed in both indices)
+    VectorXd mid_, centering_weight_;
+
+    // workspaces
+    Vector6d eta_, etadot_, s_, Lambda_s_;
+    MatrixXd H_hat_;
+    VectorXd phidot_r_, v_r_, a_r_, v_printed_, b_, rhs_full_, phiddot_r_, s_q_, u_, y_, phidot_c_;
+    VectorXd a_hat_dot_, regressor_u_;
+    Eigen::Matrix<double, 6, 2> dls_rhs_;
+    MatrixXd dls_aug_t_;     // [H_em, λ I]^T, (n+6, 6)
+    MatrixXd dls_y_;         // (n+6, 2) solutions
+    Eigen::Matrix<double, 1, 2> dls_work_;
+    Eigen::HouseholderQR<MatrixXd> qr_;
+    Eigen::JacobiSVD<MatrixXd> svd_;
+  };
+
+} // namespace ffadapt
+
+#endif // FFADAPT_CONTROLLER_HPP

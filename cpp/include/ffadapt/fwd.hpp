@@ -1,0 +1,57 @@
+//
+// ffadapt compiled core: common types and errors.
+//
+// The core mirrors the Python reference of the package (ffadapt/*.py) name for name; it
+// knows nothing of Python. Sizes: n arm joints, nv = 6 + n, nq = 7 + n, p = 10 x (number of
+// uncertain bodies).
+//
+
+#ifndef FFADAPT_FWD_HPP
+#define FFADAPT_FWD_HPP
+
+#include <Eigen/Core>
+
+#include <stdexcept>
+#include <string>
+
+namespace ffadapt
+{
+  typedef Eigen::Vector3d Vector3d;
+  typedef Eigen::Matrix3d Matrix3d;
+  typedef Eigen::Matrix<double, 6, 1> Vector6d;
+  typedef Eigen::Matrix<double, 7, 1> Vector7d;
+  typedef Eigen::Matrix<double, 10, 1> Vector10d;
+  typedef Eigen::Matrix<double, 6, 6> Matrix6d;
+  typedef Eigen::Matrix<double, 10, 10> Matrix10d;
+  typedef Eigen::Matrix<double, 6, 10> Matrix6x10d;
+  typedef Eigen::Matrix<double, 6, Eigen::Dynamic> Matrix6Xd;
+  typedef Eigen::VectorXd VectorXd;
+  typedef Eigen::MatrixXd MatrixXd;
+  typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMatrixXd;
+
+  /// \brief The coupling inertia H_em_hat is rank deficient and no damping is set
+  ///        (Python: ffadapt.exceptions.SingularityError).
+  class SingularityError : public std::runtime_error
+  {
+  public:
+    using std::runtime_error::runtime_error;
+  };
+
+  /// \brief A controller input that the Python reference refuses with a StateError (its
+  ///        message is the StateError's, "name: problem").
+  class StateError : public std::invalid_argument
+  {
+  public:
+    using std::invalid_argument::invalid_argument;
+  };
+
+  /// \brief ``x`` formatted as printf's %.*g, which is Python's format(x, ".6g") for digits 6.
+  std::string formatG(double x, int digits = 6);
+
+  /// \brief Throw std::invalid_argument("name: shape (size,) but expected (expected,)") unless
+  ///        size == expected.
+  void checkSize(Eigen::Index size, Eigen::Index expected, const char * name);
+
+} // namespace ffadapt
+
+#endif // FFADAPT_FWD_HPP

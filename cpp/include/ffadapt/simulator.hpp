@@ -1,0 +1,146 @@
+//
+// ffadapt compiled core: fixed-step closed loop of the plant and the adaptive controller,
+// Munthe-Kaas RK4, continuous and sampled modes, with the run file's recorder
+// (ffadapt/simulation.py, Simulator).
+//
+
+#ifndef FFADAPT_SIMULATOR_HPP
+#define FFADAPT_SIMULATOR_HPP
+
+#include "ffadapt/controller.hpp"
+#include "ffadapt/fwd.hpp"
+#include "ffadapt/plant.hpp"
+#include "ffadapt/trajectory.hpp"
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace ffadapt
+{
+  /// \brief How the controller runs: inside RK4 (continuous) or at a rate, held (sampled).
+  enum class Mode
+  {
+    Continuous,
+    Sampled
+  };
+
+  /// \brief Settings of a run, validated on the Python side (check_settings) before entry.
+  struct SimulatorSettings
+  {
+    double dt = 1e-3;          ///< integration step [s]
+    Mode mode = Mode::Continuous;
+    int substeps = 1;          ///< integration steps per control period (sampled mode)
+    int record_every = 1;      ///< control steps per recorded row
+    bool check_limits = true;  ///< stop when a joint leaves its position limits
+    bool lyapunov = false;     ///< record the Lyapunov functions (needs Gamma and a_true)
+    MatrixXd Gamma;            ///< (p, p) Γ = (Γ⁻¹)⁻¹
+    VectorXd a_true;           ///< (p,) true parameters (only for the Lyapunov functions)
+    VectorXd lower, upper;     ///< (n,) position limits, URDF order and sign
+    std::vector<std::string> inverted_joint_names; ///< for the joint-limit message
+  };
+
+  /// \brief The recorded rows of a run, one array per run-file key (rows x width, row-major).
+  struct Recorder
+  {
+    int rows = 0; ///< rows filled
+    RowMatrixXd t, base_pose, base_twist, phi, dphi, tau, ee_pose, ee_twist, ee_pose_des,
+      ee_twist_des, a_hat, lyapunov, lyapunov_paper, clearance, momentum;
+    void allocate(int capacity, int n, int p);
+  };
+
+  /// \brief What a run returns: the rows, and why it stopped early if it did.
+  struct RunResult
+  {
+    Recorder record;
+    bool complete = true;
+    std::string message;     ///< "" if complete
+    std::string stop_reason; ///< one of ffadapt.runfile.STOP_REASONS, "" if complete
+    long steps = 0;          ///< integration steps taken
+    double wall_time = 0.0;  ///< [s]
+  };
+
+  /// \brief Polled every poll_every control steps with the integration steps so far; returns
+  ///        true to stop the run as interrupted (e.g. a pending Ctrl-C).
+  typedef std::function<bool(long)> Poll;
+
+  ///
+  /// \brief Closed loop of a plant (true parameters) and the adaptive controller.
+  ///
+  /// Integrator: classical RK4 on z = [Θ; v; x_c] (x_c in continuous mode only) from
+  /// z0 = [0; v; x_c], the configuration being q ⊕ Θ; stage i at z0 + c_i k_{i-1} returns
+  /// k_i = [pullback(Θ_i, v_i); aba(q ⊕ Θ_i, v_i, τ_i); xdot_c,i]; the step is
+  /// z0 + dt/6 (k_1 + 2 k_2 + 2 k_3 + k_4). Stops, their categories and messages are the
+  /// Python reference's.
+  ///
+  class Simulator
+  {
+  public:
+    Simulator(
+      const Plant & plant,
+      const AdaptiveController & controller,
+      const InclinedCircle & trajectory,
+      const SimulatorSettings & settings);
+
+    /// \brief Simulate from the inverted-chain state (q0, v0) for ``steps`` integration steps
+    ///        (round(duration / dt) on the Python side).
+    RunResult run(
+      const Eigen::Ref<const VectorXd> & q0,
+      const Eigen::Ref<const VectorXd> & v0,
+      long steps,
+      const Poll & poll = Poll(),
+      int poll_every = 200);
+
+    /// \brief Median time [s] of one loop iteration without recording (the controller at t
+    ///        and the RK4 step to t + dt, from a fixed state, t advancing by dt a call).
+    double timeStep(
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      const Eigen::Ref<const VectorXd> & xc,
+      double t0,
+      int calls,
+      int repeat);
+
+    AdaptiveController & controller()
+    {
+      return controller_;
+    }
+    Plant & plant()
+    {
+      return plant_;
+    }
+
+  private:
+    /// The controller's output at (t, q, v, x_c); throws a stop on a non-finite state, a
+    /// controller error or a non-finite torque.
+    void control(
+      double t, const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
+      const Eigen::Ref<const VectorXd> & xc, ControlOutput & out);
+
+    /// One RK4 step of (q, v[, x_c]) in place; ``held`` the output at (t, q, v, x_c) (the
+    /// held torque in sampled mode, the first stage in continuous mode).
+    void rk4Step(double t, double t_end, VectorXd & q, VectorXd & v, VectorXd & xc, const ControlOutput & held);
+
+    void record(
+      Recorder & rec, double t, const VectorXd & q, const VectorXd & v,
+      const ControlOutput & out, const VectorXd & xc);
+
+    /// Stop if the state after a step is not finite or beyond a limit.
+    void check(double t, const VectorXd & q, const VectorXd & v, const VectorXd & xc) const;
+
+    Plant plant_;
+    AdaptiveController controller_;
+    InclinedCircle trajectory_;
+    SimulatorSettings settings_;
+    int n_, nv_, nq_, nx_;
+    VectorXd lo_inv_, hi_inv_;
+
+    // workspaces
+    Reference ref_;
+    ControlOutput stage_out_;
+    VectorXd z0_, z_, k_[4], qi_, a_, q_base_, v_base_;
+  };
+
+} // namespace ffadapt
+
+#endif // FFADAPT_SIMULATOR_HPP

@@ -1,0 +1,198 @@
+//
+// ffadapt compiled core: the exact regressor (one of the two TUs with Pinocchio algorithms).
+//
+
+#include "ffadapt/regressor.hpp"
+
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <algorithm>
+#include <chrono>
+
+namespace ffadapt
+{
+  Matrix6d spatialInertiaMatrix(const Vector10d & pi)
+  {
+    Matrix6d out = Matrix6d::Zero();
+    const Vector3d h = pi.segment<3>(1);
+    out.topLeftCorner<3, 3>().diagonal().setConstant(pi[0]);
+    out.topRightCorner<3, 3>() = -pinocchio::skew(h);
+    out.bottomLeftCorner<3, 3>() = pinocchio::skew(h);
+    Matrix3d I_o;
+    I_o << pi[4], pi[5], pi[7], pi[5], pi[6], pi[8], pi[7], pi[8], pi[9];
+    out.bottomRightCorner<3, 3>() = I_o;
+    return out;
+  }
+
+  Regressor::Regressor(
+    const pinocchio::Model & known_model, const std::vector<UncertainBody> & bodies)
+  : model_(known_model)
+  , data_(known_model)
+  , bodies_(bodies)
+  , nv_(known_model.nv)
+  {
+    if (bodies_.empty())
+      throw std::invalid_argument("bodies: at least one uncertain body is needed");
+    for (const UncertainBody & b : bodies_)
+      if (b.joint_id < 1 || b.joint_id >= model_.njoints)
+        throw std::invalid_argument(
+          "bodies: joint id " + std::to_string(b.joint_id) + " is not a joint of the model (1.."
+          + std::to_string(model_.njoints - 1) + ")");
+    const size_t nb = bodies_.size();
+    H_known_.setZero(nv_, nv_);
+    C_known_.setZero(nv_, nv_);
+    J_.assign(nb, Matrix6Xd::Zero(6, nv_));
+    dJ_.assign(nb, Matrix6Xd::Zero(6, nv_));
+    for (size_t k = 0; k < nb; ++k)
+      if (bodies_[k].joint_id == 1) // the root free flyer: J = [I 0], Jdot = 0 at every state
+        J_[k].leftCols<6>().setIdentity();
+    v_k_.assign(nb, Vector6d::Zero());
+    w_k_.assign(nb, Vector6d::Zero());
+    alpha_k_.assign(nb, Vector6d::Zero());
+    PhiM_.assign(nb, Matrix6x10d::Zero());
+    v_r_.setZero(nv_);
+    a_r_.setZero(nv_);
+    IJ_.setZero(6, nv_);
+  }
+
+  void Regressor::update(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v)
+  {
+    checkSize(q.size(), model_.nq, "q");
+    checkSize(v.size(), nv_, "v");
+    pinocchio::crba(model_, data_, q);
+    // crba fills the upper triangle only (Python's pin.crba symmetrises)
+    data_.M.triangularView<Eigen::StrictlyLower>() =
+      data_.M.transpose().triangularView<Eigen::StrictlyLower>();
+    H_known_ = data_.M;
+    C_known_ = pinocchio::computeCoriolisMatrix(model_, data_, q, v);
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      const int jid = bodies_[k].joint_id;
+      if (jid != 1)
+      {
+        pinocchio::getJointJacobian(model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
+        pinocchio::getJointJacobianTimeVariation(
+          model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, dJ_[k]);
+      }
+      v_k_[k].noalias() = J_[k] * v;
+    }
+  }
+
+  void Regressor::setReferenceVelocity(const Eigen::Ref<const VectorXd> & v_r)
+  {
+    checkSize(v_r.size(), nv_, "v_r");
+    v_r_ = v_r;
+    for (size_t k = 0; k < bodies_.size(); ++k)
+      w_k_[k].noalias() = J_[k] * v_r_;
+  }
+
+  void Regressor::setReferenceAcceleration(const Eigen::Ref<const VectorXd> & a_r)
+  {
+    checkSize(a_r.size(), nv_, "a_r");
+    a_r_ = a_r;
+    Matrix6x10d Phi, Phi_plus, Phi_minus;
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      alpha_k_[k].noalias() = J_[k] * a_r_;
+      alpha_k_[k].noalias() += dJ_[k] * v_r_;
+      const pinocchio::Motion v(v_k_[k]), w(w_k_[k]);
+      const pinocchio::Motion zero = pinocchio::Motion::Zero();
+      // I (alpha + 1/2 v x w) + 1/2 (v x* I w + w x* I v), by polarisation of the quadratic term
+      const pinocchio::Motion acc(alpha_k_[k] + 0.5 * v.cross(w).toVector());
+      pinocchio::bodyRegressor(zero, acc, Phi);
+      pinocchio::bodyRegressor(v + w, zero, Phi_plus);
+      pinocchio::bodyRegressor(v - w, zero, Phi_minus);
+      Phi += 0.25 * (Phi_plus - Phi_minus);
+      PhiM_[k].noalias() = Phi * bodies_[k].M;
+    }
+  }
+
+  void Regressor::effort(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<VectorXd> out) const
+  {
+    checkSize(a.size(), nParams(), "a");
+    out.noalias() = H_known_ * a_r_;
+    out.noalias() += C_known_ * v_r_;
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      const Vector6d f = PhiM_[k] * a.segment<10>(10 * Eigen::Index(k));
+      out.noalias() += J_[k].transpose() * f;
+    }
+  }
+
+  void Regressor::regressorTranspose(
+    const Eigen::Ref<const VectorXd> & u, Eigen::Ref<VectorXd> out) const
+  {
+    checkSize(u.size(), nv_, "u");
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      const Vector6d Ju = J_[k] * u;
+      out.segment<10>(10 * Eigen::Index(k)).noalias() = PhiM_[k].transpose() * Ju;
+    }
+  }
+
+  void Regressor::inertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> out) const
+  {
+    checkSize(a.size(), nParams(), "a");
+    out = H_known_;
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      const Vector10d pi = bodies_[k].M * a.segment<10>(10 * Eigen::Index(k));
+      const Matrix6d I = spatialInertiaMatrix(pi);
+      if (bodies_[k].joint_id == 1)
+        out.topLeftCorner<6, 6>() += I; // J = [I 0]
+      else
+      {
+        IJ_.noalias() = I * J_[k];
+        out.noalias() += J_[k].transpose() * IJ_;
+      }
+    }
+  }
+
+  void Regressor::regressor(
+    const Eigen::Ref<const VectorXd> & v_r,
+    const Eigen::Ref<const VectorXd> & a_r,
+    Eigen::Ref<VectorXd> W,
+    Eigen::Ref<MatrixXd> Yfull)
+  {
+    setReferenceVelocity(v_r);
+    setReferenceAcceleration(a_r);
+    W.noalias() = H_known_ * a_r_;
+    W.noalias() += C_known_ * v_r_;
+    for (size_t k = 0; k < bodies_.size(); ++k)
+      Yfull.middleCols<10>(10 * Eigen::Index(k)).noalias() = J_[k].transpose() * PhiM_[k];
+  }
+
+  double Regressor::timeFloor(
+    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v, int calls, int repeat)
+  {
+    checkSize(q.size(), model_.nq, "q");
+    checkSize(v.size(), nv_, "v");
+    pinocchio::Data data(model_);
+    Matrix6Xd J = Matrix6Xd::Zero(6, nv_), dJ = Matrix6Xd::Zero(6, nv_);
+    std::vector<double> samples;
+    for (int r = 0; r < std::max(1, repeat); ++r)
+    {
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int c = 0; c < std::max(1, calls); ++c)
+      {
+        pinocchio::crba(model_, data, q);
+        pinocchio::computeCoriolisMatrix(model_, data, q, v);
+        for (const UncertainBody & b : bodies_)
+          if (b.joint_id != 1)
+          {
+            pinocchio::getJointJacobian(model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, J);
+            pinocchio::getJointJacobianTimeVariation(
+              model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, dJ);
+          }
+      }
+      const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
+      samples.push_back(dt.count() / std::max(1, calls));
+    }
+    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
+    return samples[samples.size() / 2];
+  }
+
+} // namespace ffadapt

@@ -1,0 +1,329 @@
+//
+// ffadapt compiled core: the closed loop (Eigen only; the Pinocchio work is the plant's and
+// the regressor's).
+//
+
+#include "ffadapt/simulator.hpp"
+
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace ffadapt
+{
+  namespace
+  {
+    /// Ends a run early with a message and its category (Python: _Stop).
+    struct Stop
+    {
+      std::string reason, message;
+    };
+
+    std::string at(double t)
+    {
+      return "t = " + formatG(t, 6) + " s";
+    }
+  } // namespace
+
+  void Recorder::allocate(int capacity, int n, int p)
+  {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    rows = 0;
+    for (auto field : {std::make_pair(&t, 1), std::make_pair(&base_pose, 7),
+                       std::make_pair(&base_twist, 6), std::make_pair(&phi, n),
+                       std::make_pair(&dphi, n), std::make_pair(&tau, n),
+                       std::make_pair(&ee_pose, 7), std::make_pair(&ee_twist, 6),
+                       std::make_pair(&ee_pose_des, 7), std::make_pair(&ee_twist_des, 6),
+                       std::make_pair(&a_hat, p), std::make_pair(&lyapunov, 1),
+                       std::make_pair(&lyapunov_paper, 1), std::make_pair(&clearance, 1),
+                       std::make_pair(&momentum, 6)})
+      field.first->setConstant(capacity, field.second, nan);
+  }
+
+  Simulator::Simulator(
+    const Plant & plant,
+    const AdaptiveController & controller,
+    const InclinedCircle & trajectory,
+    const SimulatorSettings & settings)
+  : plant_(plant)
+  , controller_(controller)
+  , trajectory_(trajectory)
+  , settings_(settings)
+  {
+    n_ = controller_.n();
+    nv_ = plant_.model().nv;
+    nq_ = plant_.model().nq;
+    if (nv_ != 6 + n_)
+      throw std::invalid_argument(
+        "the plant has nv = " + std::to_string(nv_) + ", the controller n = " + std::to_string(n_));
+    if (!(std::isfinite(settings_.dt) && settings_.dt > 0))
+      throw std::invalid_argument("dt must be a positive number of seconds");
+    if (settings_.substeps < 1 || settings_.record_every < 1)
+      throw std::invalid_argument("substeps and record_every must be positive");
+    checkSize(settings_.lower.size(), n_, "lower");
+    checkSize(settings_.upper.size(), n_, "upper");
+    if ((int)settings_.inverted_joint_names.size() != n_)
+      throw std::invalid_argument("inverted_joint_names: one name per joint is needed");
+    if (settings_.lyapunov)
+    {
+      const int p = controller_.p();
+      checkSize(settings_.a_true.size(), p, "a_true");
+      if (settings_.Gamma.rows() != p || settings_.Gamma.cols() != p)
+        throw std::invalid_argument("Gamma: shape does not match the parameters");
+    }
+    // inverted-chain coordinates: φ' = -reversed(φ)
+    lo_inv_ = -settings_.upper.reverse();
+    hi_inv_ = -settings_.lower.reverse();
+    nx_ = controller_.stateSize();
+    const int size = 2 * nv_ + (settings_.mode == Mode::Continuous ? nx_ : 0);
+    z0_.setZero(size);
+    z_.setZero(size);
+    for (VectorXd & k : k_)
+      k.setZero(size);
+    qi_.setZero(nq_);
+    a_.setZero(nv_);
+    q_base_.setZero(nq_);
+    v_base_.setZero(nv_);
+  }
+
+  void Simulator::control(
+    double t, const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
+    const Eigen::Ref<const VectorXd> & xc, ControlOutput & out)
+  {
+    if (!(q.allFinite() && v.allFinite() && xc.allFinite()))
+      throw Stop{"non_finite", "non-finite state at " + at(t)};
+    trajectory_(t, ref_);
+    try
+    {
+      controller_.compute(q, v, ref_, xc, out);
+    }
+    catch (const SingularityError & e)
+    {
+      throw Stop{"singularity", "stopped at " + at(t) + ": " + e.what()};
+    }
+    catch (const StateError & e)
+    {
+      throw Stop{"controller_error", "controller error at " + at(t) + ": StateError: " + e.what()};
+    }
+    catch (const std::exception & e)
+    {
+      throw Stop{"controller_error", "controller error at " + at(t) + ": RuntimeError: " + e.what()};
+    }
+    if (!out.tau.allFinite())
+      throw Stop{"non_finite", "controller returned a non-finite torque at " + at(t)};
+  }
+
+  void Simulator::rk4Step(
+    double t, double t_end, VectorXd & q, VectorXd & v, VectorXd & xc, const ControlOutput & held)
+  {
+    const double h = settings_.dt, h2 = 0.5 * h;
+    const bool continuous = settings_.mode == Mode::Continuous;
+    const int nv = nv_;
+    z0_.head(nv).setZero();
+    z0_.segment(nv, nv) = v;
+    if (continuous)
+      z0_.tail(nx_) = xc;
+    const ControlOutput * out = &held;
+    plant_.aba(q, v, out->tau_inv, a_);
+    k_[0].head(nv) = v;
+    k_[0].segment(nv, nv) = a_;
+    if (continuous)
+      k_[0].tail(nx_) = out->state_derivative;
+    const double times[3] = {t + h2, t + h2, t_end};
+    const double c[3] = {h2, h2, h};
+    for (int i = 1; i < 4; ++i)
+    {
+      z_ = z0_ + c[i - 1] * k_[i - 1];
+      const auto th = z_.head(nv);
+      const auto vi = z_.segment(nv, nv);
+      plant_.integrate(q, th, qi_);
+      if (continuous)
+      {
+        control(times[i - 1], qi_, vi, z_.tail(nx_), stage_out_);
+        out = &stage_out_;
+      }
+      plant_.aba(qi_, vi, out->tau_inv, a_);
+      // the pull-back of the velocity to the tangent space at q
+      k_[i].head<6>() = plant_.pullback(th.head<6>(), vi.head<6>());
+      k_[i].segment(6, nv - 6) = vi.tail(nv - 6);
+      k_[i].segment(nv, nv) = a_;
+      if (continuous)
+        k_[i].tail(nx_) = out->state_derivative;
+    }
+    const double w = h / 6.0;
+    z_ = z0_ + (w * 1.0) * k_[0] + (w * 2.0) * k_[1] + (w * 2.0) * k_[2] + (w * 1.0) * k_[3];
+    plant_.integrate(q, z_.head(nv), qi_);
+    q = qi_;
+    v = z_.segment(nv, nv);
+    if (continuous)
+      xc = z_.tail(nx_);
+  }
+
+  void Simulator::record(
+    Recorder & rec, double t, const VectorXd & q, const VectorXd & v, const ControlOutput & out,
+    const VectorXd & xc)
+  {
+    const int k = rec.rows, n = n_, p = controller_.p();
+    plant_.toBase(q, v, q_base_, v_base_);
+    rec.t(k, 0) = t;
+    rec.base_pose.row(k) = q_base_.head<7>().transpose();
+    rec.base_twist.row(k) = worldAligned(q_base_.head<7>(), v_base_.head<6>()).transpose();
+    rec.phi.row(k) = q_base_.tail(n).transpose();
+    rec.dphi.row(k) = v_base_.tail(n).transpose();
+    rec.tau.row(k) = out.tau.transpose();
+    rec.ee_pose.row(k) = q.head<7>().transpose();
+    rec.ee_twist.row(k) = worldAligned(q.head<7>(), v.head<6>()).transpose();
+    rec.ee_pose_des.row(k) = ref_.pose.transpose();
+    rec.ee_twist_des.row(k) = ref_.twist.transpose();
+    rec.a_hat.row(k) = xc.head(p).transpose();
+    if (settings_.lyapunov)
+    {
+      // V = 1/2 s_full^T H s_full + 1/2 ã^T Γ ã and the paper's (15) with H* (eq. 6)
+      const MatrixXd & H = plant_.inertia(q);
+      const VectorXd s_full = out.reference_velocity - v;
+      const VectorXd a_err = settings_.a_true - xc.head(p);
+      const double parameter_term = 0.5 * a_err.dot(settings_.Gamma * a_err);
+      const auto H_e = H.topLeftCorner<6, 6>();
+      const auto H_em = H.topRightCorner(6, n);
+      const MatrixXd H_star =
+        H.bottomRightCorner(n, n) - H_em.transpose() * Eigen::PartialPivLU<Matrix6d>(H_e).solve(H_em);
+      const auto s_q = s_full.tail(n);
+      rec.lyapunov(k, 0) = 0.5 * s_full.dot(H * s_full) + parameter_term;
+      rec.lyapunov_paper(k, 0) = 0.5 * s_q.dot(H_star * s_q) + parameter_term;
+    }
+    rec.momentum.row(k) = plant_.worldMomentum(q, v).transpose();
+    rec.rows += 1;
+  }
+
+  void Simulator::check(double t, const VectorXd & q, const VectorXd & v, const VectorXd & xc) const
+  {
+    if (!(q.allFinite() && v.allFinite() && xc.allFinite()))
+      throw Stop{"non_finite", "non-finite state at " + at(t)};
+    if (!settings_.check_limits)
+      return;
+    for (int i = 0; i < n_; ++i)
+    {
+      const double p = q[7 + i];
+      if (p < lo_inv_[i] || p > hi_inv_[i])
+        throw Stop{
+          "joint_limit",
+          "joint " + settings_.inverted_joint_names[(size_t)i] + " left its position limits at " + at(t)};
+    }
+  }
+
+  RunResult Simulator::run(
+    const Eigen::Ref<const VectorXd> & q0,
+    const Eigen::Ref<const VectorXd> & v0,
+    long steps,
+    const Poll & poll,
+    int poll_every)
+  {
+    checkSize(q0.size(), nq_, "q0");
+    checkSize(v0.size(), nv_, "v0");
+    if (steps < 1)
+      throw std::invalid_argument("steps must be positive");
+    const SimulatorSettings & s = settings_;
+    const long ctrl_steps = steps / s.substeps;
+    const long rows = ctrl_steps / s.record_every + 1;
+    if (rows > 50000000L / std::max(1, 2 * n_ + 60))
+      throw std::invalid_argument("too many rows to record: " + std::to_string(rows));
+    RunResult result;
+    Recorder & rec = result.record;
+    rec.allocate((int)rows, n_, controller_.p());
+    VectorXd q = q0, v = v0, xc = VectorXd::Zero(nx_);
+    trajectory_(0.0, ref_);
+    controller_.initialState(q, v, ref_, xc);
+    ControlOutput out;
+    long step = 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    try
+    {
+      for (long c = 0; c <= ctrl_steps; ++c)
+      {
+        const double t = double(c * s.substeps) * s.dt;
+        control(t, q, v, xc, out);
+        if (c % s.record_every == 0)
+          record(rec, t, q, v, out, xc);
+        if (c == ctrl_steps)
+          break;
+        if (s.mode == Mode::Sampled)
+        {
+          for (int sub = 0; sub < s.substeps; ++sub)
+          {
+            const double ts = t + sub * s.dt;
+            rk4Step(ts, ts + s.dt, q, v, xc, out);
+          }
+          xc += (s.substeps * s.dt) * out.state_derivative;
+        }
+        else
+        {
+          const double t_next = double((c + 1) * s.substeps) * s.dt; // the next iteration's t
+          rk4Step(t, t_next, q, v, xc, out);
+        }
+        step += s.substeps;
+        check(t + s.substeps * s.dt, q, v, xc);
+        if (poll && (c + 1) % std::max(1, poll_every) == 0 && poll(step))
+          throw Stop{"interrupted", "interrupted at " + at(double(step) * s.dt)};
+      }
+    }
+    catch (const Stop & e)
+    {
+      result.complete = false;
+      result.message = e.message;
+      result.stop_reason = e.reason;
+    }
+    const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - t0;
+    result.steps = step;
+    result.wall_time = wall.count();
+    return result;
+  }
+
+  double Simulator::timeStep(
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    const Eigen::Ref<const VectorXd> & xc,
+    double t0,
+    int calls,
+    int repeat)
+  {
+    checkSize(q.size(), nq_, "q");
+    checkSize(v.size(), nv_, "v");
+    checkSize(xc.size(), nx_, "xc");
+    VectorXd qw(q), vw(v), xw(xc);
+    ControlOutput out;
+    long k = 0;
+    std::vector<double> samples;
+    const double dt = settings_.dt;
+    auto one = [&]() {
+      const double t = t0 + double(k) * dt;
+      ++k;
+      qw = q;
+      vw = v;
+      xw = xc;
+      control(t, qw, vw, xw, out);
+      rk4Step(t, t0 + double(k) * dt, qw, vw, xw, out);
+    };
+    try
+    {
+      one();
+      for (int r = 0; r < std::max(1, repeat); ++r)
+      {
+        const auto start = std::chrono::steady_clock::now();
+        for (int c = 0; c < std::max(1, calls); ++c)
+          one();
+        const std::chrono::duration<double> d = std::chrono::steady_clock::now() - start;
+        samples.push_back(d.count() / std::max(1, calls));
+      }
+    }
+    catch (const Stop & e)
+    {
+      throw std::runtime_error("timing stopped: " + e.message);
+    }
+    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
+    return samples[samples.size() / 2];
+  }
+
+} // namespace ffadapt
