@@ -71,6 +71,16 @@ class SimulationDiverged(FFAdaptError):
         super().__init__(message)
 
 
+class BackendUnavailable(FFAdaptError):
+    """The compiled backend was asked for where it is not built (the message says how to
+    build it)."""
+
+
+class CoreError(FFAdaptError, RuntimeError):
+    """The compiled core (``ffadapt._core``) failed in a way the Python side did not refuse
+    beforehand; the message is the core's, on one line."""
+
+
 class RunFileError(FFAdaptError):
     """A run file (``trajectory.npz``) is missing keys, has wrong shapes or non-finite data."""
 

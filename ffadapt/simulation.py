@@ -105,6 +105,17 @@ def check_settings(
     return round(ratio)
 
 
+def record_every(record_dt: float | None, base: float) -> int:
+    """Control steps per recorded row for a row spacing ``record_dt`` [s] (None: every one),
+    ``base`` being the control period; :class:`ConfigError` unless it is a whole multiple."""
+    if record_dt is None:
+        return 1
+    r = record_dt / base
+    if abs(r - round(r)) > 1e-6 * max(1.0, r) or round(r) < 1:
+        raise ConfigError(f"record_dt = {record_dt:g} s is not a multiple of {base:g} s")
+    return round(r)
+
+
 class _Recorder:
     """Preallocated row storage for the run file (no per-sample list growth)."""
 
@@ -175,14 +186,7 @@ class Simulator:
         self.dt = float(dt)
         self.mode = mode
         self.control_rate = control_rate
-        base = self.dt * self.substeps  # the natural row spacing
-        if record_dt is None:
-            self.record_every = 1
-        else:
-            r = record_dt / base
-            if abs(r - round(r)) > 1e-6 * max(1.0, r) or round(r) < 1:
-                raise ConfigError(f"record_dt = {record_dt:g} s is not a multiple of {base:g} s")
-            self.record_every = round(r)
+        self.record_every = record_every(record_dt, self.dt * self.substeps)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
         self.check_limits = check_limits
         self._Gamma = None
@@ -548,15 +552,27 @@ def simulate(
     progress: bool = False,
     check_limits: bool = True,
     extra_metadata: dict[str, object] | None = None,
+    backend: str = "auto",
 ) -> SimulationResult:
     """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's controller
     (``adapt`` on or off) or with ``controller``; settings default to the scenario's.
 
+    ``backend`` chooses who runs the closed loop: ``"python"`` (this module, the reference),
+    ``"compiled"`` (the C++ core, :mod:`ffadapt.compiled`; for
+    :class:`~ffadapt.controllers.AdaptiveController` on the scenario's circle only) or
+    ``"auto"`` (compiled where it is built and the controller is the built-in one, else
+    Python). Both give the same run to round-off; the one used is in the metadata.
+
     Returns a :class:`SimulationResult` whose ``run`` is the validated
     :class:`~ffadapt.runfile.Run` (incomplete if the run diverged) and ``metrics`` its
     :func:`~ffadapt.metrics.summarize` figures.
+
+    Raises:
+        ConfigError: bad settings or backend; BackendUnavailable: ``"compiled"`` where the
+            core is not built.
     """
     from . import __version__
+    from .compiled import CompiledSimulator, resolve_backend
     from .metrics import summarize
     from .runfile import Run
 
@@ -566,7 +582,8 @@ def simulate(
         # the scenario's row spacing, as a whole number of steps (at least one)
         record_dt = dt * max(1, round(scenario.record_dt / dt))
     trajectory = scenario.trajectory()
-    sim = Simulator(
+    backend = resolve_backend(backend, ctrl, trajectory)
+    sim = (CompiledSimulator if backend == "compiled" else Simulator)(
         scenario.robot,
         scenario.plant_model(),
         ctrl,
@@ -599,6 +616,7 @@ def simulate(
         "duration": duration,
         "adapt": bool(getattr(ctrl, "adapt", False)),
         "controller": type(ctrl).__name__,
+        "backend": backend,
         "reading": getattr(ctrl, "reading", None),
         "dls_damping": getattr(ctrl, "dls_damping", None),
         "nullspace_gain": getattr(ctrl, "nullspace_gain", None),
