@@ -107,6 +107,7 @@ def run_comparison(
                 "gains",
                 "reading",
                 "dls_damping",
+                "backend",
             )
         },
         "runs": {

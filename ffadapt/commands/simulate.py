@@ -66,6 +66,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="seed of the scenario's random choices (scenarios that have any, e.g. random-target)",
     )
+    p.add_argument(
+        "--backend",
+        choices=("auto", "compiled", "python"),
+        default="auto",
+        help="who runs the closed loop: the compiled core, the Python reference, or auto "
+        "(compiled where it is built; default)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no log lines")
     p.set_defaults(func=run)
@@ -75,6 +82,10 @@ def run(args: argparse.Namespace) -> int:
     from ..experiment import run_comparison
     from ..scenarios import get_scenario
 
+    if args.backend == "compiled":
+        from ..compiled import core
+
+        core()  # BackendUnavailable (how to build it) before any work
     scenario = get_scenario(args.scenario, seed=args.seed)
     out = args.out if args.out is not None else f"runs/{args.scenario}"
 
@@ -101,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         log=log,
         extra_metadata={"seed": args.seed},
+        backend=args.backend,
         **settings,
     )
     if not args.quiet:
