@@ -38,14 +38,15 @@ CASES: dict[str, dict[str, object]] = {
 }
 
 
-def simulate_case(name: str):
-    """Re-simulate one case; returns the :class:`~ffadapt.simulation.SimulationResult`."""
+def simulate_case(name: str, backend: str = "python"):
+    """Re-simulate one case (on the Python reference by default, as the saved runs were
+    made); returns the :class:`~ffadapt.simulation.SimulationResult`."""
     from ffadapt.scenarios import practical_scenario
     from ffadapt.simulation import simulate
 
     settings = dict(CASES[name])
     adapt = bool(settings.pop("adapt"))
-    return simulate(practical_scenario(), adapt=adapt, **settings)  # type: ignore[arg-type]
+    return simulate(practical_scenario(), adapt=adapt, backend=backend, **settings)  # type: ignore[arg-type]
 
 
 def path_of(name: str) -> Path:

@@ -35,11 +35,21 @@ def _compare(saved, new) -> dict[str, float]:
     }
 
 
+def _backends() -> list:
+    from ffadapt import compiled
+
+    skip = pytest.mark.skipif(not compiled.is_available(), reason=compiled.unavailable_reason())
+    return ["python", pytest.param("compiled", marks=skip)]
+
+
+@pytest.mark.parametrize("backend", _backends())
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_resimulation_matches_saved_run(name: str) -> None:
+def test_resimulation_matches_saved_run(name: str, backend: str) -> None:
+    """Both backends reproduce the saved runs (made on the Python backend) unchanged."""
     saved = load_run(path_of(name))
-    result = simulate_case(name)
+    result = simulate_case(name, backend)
     assert result.complete, result.message
+    assert result.metadata["backend"] == backend
     new = result.run
     np.testing.assert_array_equal(saved.t, new.t)
     dev = _compare(saved, new)

@@ -1,0 +1,351 @@
+"""The compiled core (``ffadapt._core``) against the Python reference.
+
+Each compiled piece is compared with its Python specification: the regressor and the
+controller at random states, then whole closed-loop runs, whose run files must agree to
+1e-9 m / rad in poses and joint angles and 1e-9 relative in parameter estimates and torques
+(the issue's tolerances). Both sides do the same arithmetic in a different order (Eigen
+against numpy/LAPACK, one Householder QR against LAPACK's gels for the DLS inverse), so they
+differ by round-off, ~1e-16 relative per operation; a closed loop over 2 s grows that to
+~1e-15 m in poses and ~1e-12 relative in torques here (measured), far below the tolerance.
+
+The agreement matrix, chosen for the suite's time budget (the Python backend costs ~0.4 ms a
+step at 1 ms, ~0.5 ms at 0.1 ms):
+
+* ``practical`` (1 ms), 2 s: all 16 combinations of continuous/sampled, exact/printed
+  reading, adaptive/non-adaptive, with/without the null-space term;
+* ``paper`` (every printed gain, 0.1 ms), 2 s, continuous: exact/printed x
+  adaptive/non-adaptive (marked ``slow``);
+* the Panda-on-a-satellite chaser on the practical settings, 2 s, both modes.
+
+Every test here skips, with the reason, where the core is not built
+(``FFADAPT_BUILD_CORE=0``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import build_panda_chaser
+
+from ffadapt import compiled
+from ffadapt.cli import main
+from ffadapt.controllers import AdaptiveController, Measurement
+from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
+from ffadapt.scenarios import paper_scenario, practical_scenario
+from ffadapt.simulation import simulate
+
+pytestmark = pytest.mark.skipif(
+    not compiled.is_available(), reason=compiled.unavailable_reason() or "core not built"
+)
+
+ATOL_POSE = 1e-9  # [m], [rad] (quaternion components), joint angles [rad]
+RTOL_PARAM = 1e-9  # of each parameter's scale (max |a_true| of its body, at least 1)
+RTOL_TAU = 1e-9  # of the largest torque of the run
+#: the keys compared and how (run-file arrays)
+POSE_KEYS = ("base_pose", "ee_pose", "phi")
+
+
+@pytest.fixture(scope="module")
+def practical():
+    return practical_scenario()
+
+
+@pytest.fixture(scope="module")
+def panda():
+    robot = build_panda_chaser()
+    # a start away from the panda's joint limits and singularities
+    phi0 = np.array([0.0, -0.5, 0.0, -2.2, 0.0, 1.9, 0.8])  # [rad]
+    return practical_scenario(robot=robot).replace(name="panda", phi0=phi0)
+
+
+def deviations(a, b) -> dict[str, float]:
+    """Largest differences between two runs: poses and joint angles absolute, torques
+    relative to the run's largest, parameters relative to each body's scale."""
+    scale = np.maximum(np.abs(a.a_true).reshape(2, 10).max(axis=1).repeat(10), 1.0)
+    out = {k: float(np.abs(getattr(a, k) - getattr(b, k)).max()) for k in POSE_KEYS}
+    out["dphi"] = float(np.abs(a.dphi - b.dphi).max())
+    out["tau"] = float(np.abs(a.tau - b.tau).max() / max(np.abs(a.tau).max(), 1e-12))
+    if np.isnan(a.a_hat).all():
+        out["a_hat"] = 0.0
+    else:
+        out["a_hat"] = float((np.abs(a.a_hat - b.a_hat) / scale).max())
+    V = np.abs(a.lyapunov - b.lyapunov) / np.maximum(np.abs(a.lyapunov), 1.0)
+    out["lyapunov"] = float(np.nanmax(V)) if np.isfinite(V).any() else 0.0
+    out["momentum"] = float(np.abs(a.momentum - b.momentum).max())
+    return out
+
+
+def assert_runs_agree(sc, controller_options: dict, **settings) -> dict[str, float]:
+    """Simulate on both backends; same rows, same stop, run files within the tolerances."""
+    runs = {}
+    for backend in ("python", "compiled"):
+        ctrl = sc.controller(**controller_options)
+        res = simulate(sc, controller=ctrl, backend=backend, **settings)
+        assert res.metadata["backend"] == backend
+        runs[backend] = res
+    a, b = runs["python"], runs["compiled"]
+    assert (a.complete, a.stop_reason, a.message, a.steps) == (
+        b.complete, b.stop_reason, b.message, b.steps,
+    )  # fmt: skip
+    ra, rb = a.run, b.run
+    np.testing.assert_array_equal(ra.t, rb.t)
+    for key in ("clearance",):  # left to Python's post-processing: NaN on both
+        np.testing.assert_array_equal(getattr(ra, key), getattr(rb, key))
+    np.testing.assert_array_equal(ra.ee_pose_des, rb.ee_pose_des)
+    dev = deviations(ra, rb)
+    assert max(dev[k] for k in POSE_KEYS) <= ATOL_POSE, dev
+    assert dev["tau"] <= RTOL_TAU and dev["a_hat"] <= RTOL_PARAM, dev
+    assert dev["lyapunov"] <= 1e-9, dev
+    return dev
+
+
+# --------------------------------------------------------------------------- pieces
+
+
+def _random_states(robot, rng, count=3):
+    for _ in range(count):
+        q, v = robot.to_inverted(*robot.random_state(rng, velocity_scale=0.3))
+        yield q, v
+
+
+@pytest.mark.parametrize("name", ["paper", "panda"])
+def test_regressor_agrees(name, paper_chaser, panda_chaser, rng) -> None:
+    """effort, [Y; Z]^T u, H(a) and (W, [Y; Z]) at random states and references: the same
+    identity and parameter order as the Python regressor (round-off of 13x13 products of
+    entries up to ~1e3: 1e-11 relative)."""
+    from ffadapt.regressor import Regressor
+
+    robot = paper_chaser if name == "paper" else panda_chaser
+    reg = Regressor(robot)
+    creg = compiled.make_regressor(reg)
+    for q, v in _random_states(robot, rng):
+        v_r, a_r, a, u = (rng.normal(size=n) for n in (reg.nv, reg.nv, reg.n_params, reg.nv))
+        reg.update(q, v)
+        creg.update(q, v)
+        W, Y = reg.regressor(v_r, a_r)
+        Wc, Yc = creg.regressor(v_r, a_r)
+        scale = max(1.0, np.abs(Y).max())
+        np.testing.assert_allclose(Wc, W, rtol=0, atol=1e-11 * max(1.0, np.abs(W).max()))
+        np.testing.assert_allclose(Yc, Y, rtol=0, atol=1e-11 * scale)
+        reg.set_reference_velocity(v_r)
+        reg.set_reference_acceleration(a_r)
+        creg.set_reference_velocity(v_r)
+        creg.set_reference_acceleration(a_r)
+        e = reg.effort(a)
+        np.testing.assert_allclose(creg.effort(a), e, rtol=0, atol=1e-11 * np.abs(e).max())
+        g = reg.regressor_transpose(u)
+        np.testing.assert_allclose(
+            creg.regressor_transpose(u), g, rtol=0, atol=1e-11 * np.abs(g).max()
+        )
+        H = reg.inertia(a)
+        np.testing.assert_allclose(creg.inertia(a), H, rtol=0, atol=1e-11 * np.abs(H).max())
+        np.testing.assert_allclose(creg.H_known, reg.H_known, rtol=0, atol=1e-12 * np.abs(H).max())
+
+
+@pytest.mark.parametrize("reading", ["exact", "printed"])
+@pytest.mark.parametrize("adapt", [True, False])
+@pytest.mark.parametrize("nullspace", [True, False])
+def test_controller_evaluation_agrees(practical, rng, reading, adapt, nullspace) -> None:
+    """One evaluation at random states: torques, state rate, v_r, initial state (the DLS
+    solves of a 6x13 system and 20x13 products: 1e-10 relative)."""
+    options = {"reading": reading, "adapt": adapt}
+    if not nullspace:
+        options |= {"nullspace_gain": 0.0, "centering_gain": 0.0}
+    ctrl = practical.controller(**options)
+    core = compiled.make_controller(ctrl)
+    traj = practical.trajectory()
+    for k, (q, v) in enumerate(_random_states(practical.robot, rng)):
+        ref = traj(0.3 + k)
+        x0 = ctrl.initial_state(Measurement(0.0, q, v), ref)
+        x0c = core.initial_state(q, v, ref.pose, ref.twist, ref.accel)
+        np.testing.assert_allclose(x0c, x0, rtol=0, atol=1e-10 * np.abs(x0).max())
+        state = x0 + rng.normal(size=x0.size) * 0.01 * np.maximum(np.abs(x0), 1.0)
+        out = ctrl.compute(Measurement(0.0, q, v), ref, state)
+        oc = core.compute(q, v, ref.pose, ref.twist, ref.accel, state)
+        for key, py in (("tau", out.tau), ("state_derivative", out.state_derivative),
+                        ("reference_velocity", out.reference_velocity)):  # fmt: skip
+            np.testing.assert_allclose(
+                oc[key], py, rtol=0, atol=1e-10 * max(1.0, np.abs(py).max()), err_msg=key
+            )
+
+
+def test_trajectory_agrees(practical) -> None:
+    traj = practical.trajectory()
+    core = compiled.make_trajectory(traj)
+    for t in (-1.0, 0.0, 0.3, 1.999, 2.0, 7.5, 31.0):
+        ref = traj(t)
+        pose, twist, accel = core(t)
+        np.testing.assert_allclose(pose, ref.pose, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(twist, ref.twist, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(accel, ref.accel, rtol=0, atol=1e-15)
+
+
+# --------------------------------------------------------------------------- closed loop
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+@pytest.mark.parametrize("reading", ["exact", "printed"])
+@pytest.mark.parametrize("adapt", [True, False])
+@pytest.mark.parametrize("nullspace", [True, False])
+def test_practical_runs_agree(practical, mode, reading, adapt, nullspace) -> None:
+    options = {"reading": reading, "adapt": adapt}
+    if not nullspace:
+        options |= {"nullspace_gain": 0.0, "centering_gain": 0.0}
+    assert_runs_agree(practical, options, duration=2.0, mode=mode)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("reading", ["exact", "printed"])
+@pytest.mark.parametrize("adapt", [True, False])
+def test_paper_runs_agree(reading, adapt) -> None:
+    """Every printed gain at 0.1 ms, 2 s (20 000 steps), controller inside RK4."""
+    assert_runs_agree(paper_scenario(), {"reading": reading, "adapt": adapt}, duration=2.0)
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_panda_runs_agree(panda, mode) -> None:
+    assert_runs_agree(panda, {"adapt": True}, duration=2.0, mode=mode)
+
+
+# --------------------------------------------------------------------------- stops
+
+
+def test_joint_limit_stop_is_the_same(practical) -> None:
+    """A joint range too narrow to hold the start: the same category and message."""
+    robot = practical.robot
+    limits = robot.limits
+    narrow = dataclasses.replace(limits, lower=practical.phi0 - 1e-4, upper=practical.phi0 + 1e-4)
+    object.__setattr__(robot, "limits", narrow)
+    try:
+        runs = [simulate(practical, duration=0.5, backend=b) for b in ("python", "compiled")]
+    finally:
+        object.__setattr__(robot, "limits", limits)
+    a, b = runs
+    assert a.stop_reason == b.stop_reason == "joint_limit"
+    assert a.message == b.message and "left its position limits" in a.message
+    assert a.run.num_samples == b.run.num_samples
+
+
+def test_non_finite_stop_is_the_same(practical) -> None:
+    """A start with absurd joint rates overflows within the first step: the same
+    non_finite stop, message and rows on both backends."""
+    q0, v0 = practical.initial_state()
+    v0 = v0.copy()
+    v0[6:] = 1e140  # [rad/s]
+    runs = []
+    for backend in ("python", "compiled"):
+        ctrl = practical.controller()
+        from ffadapt.compiled import CompiledSimulator
+        from ffadapt.simulation import Simulator
+
+        cls = Simulator if backend == "python" else CompiledSimulator
+        sim = cls(practical.robot, practical.plant_model(), ctrl, practical.trajectory(),
+                  dt=1e-3, a_true=practical.a_true, check_limits=False)  # fmt: skip
+        runs.append(sim.run(q0, v0, 0.1))
+    a, b = runs
+    assert a.stop_reason == b.stop_reason == "non_finite", (a.message, b.message)
+    assert a.message == b.message
+    assert a.arrays["t"].shape == b.arrays["t"].shape
+
+
+def test_interrupt_stops_the_compiled_run(practical) -> None:
+    """Ctrl-C during a compiled run (SIGINT raised from the progress hook, which the core
+    polls) stops it as interrupted, keeping the rows, with the Python loop's message."""
+    from ffadapt.compiled import CompiledSimulator
+
+    sim = CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
+                            practical.trajectory(), dt=1e-3, record_dt=0.01)  # fmt: skip
+    calls = []
+
+    def hook(done: int) -> None:
+        calls.append(done)
+        if len(calls) == 2:
+            signal.raise_signal(signal.SIGINT)
+
+    out = sim._sim.run(*practical.initial_state(), 2000, hook, 100)
+    assert not out["complete"] and out["stop_reason"] == "interrupted"
+    assert out["message"].startswith("interrupted at t = ") and out["message"].endswith(" s")
+    assert 0 < out["steps"] < 2000 and len(out["arrays"]["t"]) == out["steps"] // 10
+
+
+# --------------------------------------------------------------------------- selection
+
+
+def test_auto_takes_compiled_for_the_built_in_controller(practical) -> None:
+    res = simulate(practical, duration=0.05)
+    assert res.metadata["backend"] == "compiled" and res.run.metadata["backend"] == "compiled"
+
+
+def test_a_subclass_runs_on_python_and_is_refused_by_compiled(practical) -> None:
+    class Mine(AdaptiveController):
+        pass
+
+    ctrl = Mine(practical.robot, practical.gains, practical.a_nominal,
+                regressor=practical.regressor)  # fmt: skip
+    assert simulate(practical, controller=ctrl, duration=0.05).metadata["backend"] == "python"
+    with pytest.raises(ConfigError, match="backend 'compiled' runs AdaptiveController"):
+        simulate(practical, controller=ctrl, duration=0.05, backend="compiled")
+
+
+def test_unknown_backend_is_refused(practical) -> None:
+    with pytest.raises(ConfigError, match="backend 'fortran' is not one of"):
+        simulate(practical, duration=0.05, backend="fortran")
+
+
+def test_bad_start_is_refused_before_entering_the_core(practical) -> None:
+    """The Python path's checks, the same one-line StateError."""
+    from ffadapt.compiled import CompiledSimulator
+
+    sim = CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
+                            practical.trajectory(), dt=1e-3)  # fmt: skip
+    q0, v0 = practical.initial_state()
+    bad = q0.copy()
+    bad[3:7] *= 2.0
+    with pytest.raises(StateError, match=r"measurement.q\[3:7\]: quaternion has norm 2"):
+        sim.run(bad, v0, 0.1)
+    with pytest.raises(StateError, match=r"measurement.v: shape \(5,\)"):
+        sim.run(q0, v0[:5], 0.1)
+
+
+def test_core_errors_are_ffadapt_errors(practical) -> None:
+    """Bad input given straight to the core raises ffadapt exceptions, one line each."""
+    reg = compiled.make_regressor(practical.regressor)
+    with pytest.raises(ConfigError, match=r"^q: shape \(3,\) but expected \(14,\)$"):
+        reg.update(np.zeros(3), np.zeros(13))
+    from ffadapt.exceptions import CoreError, FFAdaptError
+
+    with pytest.raises(ConfigError, match="Pinocchio could not build the model"):
+        compiled.core().Regressor("<robot", np.zeros((9, 10)), [8, 1], [np.eye(10)] * 2)
+    assert issubclass(CoreError, FFAdaptError)
+
+
+def test_cli_backend_unavailable_is_one_line_exit_2(monkeypatch, tmp_path: Path, capsys) -> None:
+    monkeypatch.setattr(compiled, "_core", None)
+    code = main(["simulate", "--scenario", "practical", "--duration", "0.05", "--backend",
+                 "compiled", "--out", str(tmp_path / "out"), "--quiet"])  # fmt: skip
+    _, err = capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "not built" in err and "pip install" in err
+    with pytest.raises(BackendUnavailable):
+        simulate(practical_scenario(), duration=0.05, backend="compiled")
+
+
+def test_cli_backends_give_the_same_numbers(tmp_path: Path) -> None:
+    """ffadapt simulate --backend compiled / python: summary.json names the backend and the
+    figures agree."""
+    summaries = {}
+    for backend in ("compiled", "python"):
+        out = tmp_path / backend
+        assert main(["simulate", "--scenario", "practical", "--duration", "0.3", "--backend",
+                     backend, "--out", str(out), "--quiet", "--adapt", "on"]) == 0  # fmt: skip
+        summaries[backend] = json.loads((out / "summary.json").read_text())
+        assert summaries[backend]["settings"]["backend"] == backend
+    a = summaries["compiled"]["runs"]["adaptive"]
+    b = summaries["python"]["runs"]["adaptive"]
+    for key in ("rms_position_error", "final_orientation_error"):
+        assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12), key
