@@ -22,7 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "bodies' Jacobians) and of one plant evaluation (aba); one controller evaluation; "
             "one closed-loop RK4 step in continuous and in sampled (1 kHz) mode; the paper "
             "scenario's real-time factor in both modes; the same for synthetic arms of 7, 14 "
-            "and 28 joints with the fitted exponent of cost against n. Prints a table."
+            "and 28 joints with the fitted exponent of cost against n; for the compiled core "
+            "(floors timed in a C++ loop) and the Python reference side by side. Prints a table."
         ),
     )
     p.add_argument(
@@ -38,6 +39,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="samples per timed item (default 30, --quick 3)",
     )
+    p.add_argument(
+        "--backend",
+        choices=("auto", "compiled", "python"),
+        default="auto",
+        help="measure the compiled core, the Python reference, or both where the core is "
+        "built (auto, default); the compiled figures are the JSON's top-level keys, the Python "
+        "ones under 'python'",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
         settings = Settings.quick(args.repeat)
     else:
         settings = Settings() if args.repeat is None else Settings(repeat=args.repeat)
-    results = run_benchmark(settings, log=lambda msg: print(msg, file=sys.stderr))
+    results = run_benchmark(
+        settings, log=lambda msg: print(msg, file=sys.stderr), backend=args.backend
+    )
     print(format_table(results))
     if args.json is not None:
         path = Path(args.json)
