@@ -30,11 +30,12 @@ find_package(nanobind CONFIG REQUIRED)
 find_package(pinocchio REQUIRED)
 
 # NOMINSIZE: nanobind compiles with -Os otherwise (aba 20 us instead of 2.3 us)
-nanobind_add_module(_core NOMINSIZE
+nanobind_add_module(_core NOMINSIZE NOSTRIP
   cpp/bindings.cpp
   cpp/src/model.cpp
   cpp/src/regressor.cpp
   cpp/src/controller.cpp
+  cpp/src/dls.cpp
   cpp/src/trajectory.cpp
   cpp/src/plant.cpp
   cpp/src/simulator.cpp)

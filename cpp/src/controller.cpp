@@ -80,7 +80,7 @@ namespace ffadapt
   , n_(regressor.nv() - 6)
   , p_(regressor.nParams())
   , nv_(regressor.nv())
-  , qr_(regressor.nv(), 6)
+  , dls_(regressor.nv() - 6, settings.dls_damping)
   , svd_(6, regressor.nv() - 6, Eigen::ComputeThinU | Eigen::ComputeThinV)
   {
     const ControllerSettings & s = settings_;
@@ -126,9 +126,7 @@ namespace ffadapt
     a_hat_dot_.setZero(p_);
     regressor_u_.setZero(p_);
     dls_rhs_.setZero();
-    dls_aug_t_.setZero(n_ + 6, 6);
-    dls_aug_t_.bottomRows<6>().diagonal().setConstant(s.dls_damping);
-    dls_y_.setZero(n_ + 6, 2);
+    dls_y_.setZero(n_, 2);
   }
 
   void AdaptiveController::checkMeasurement(
@@ -188,29 +186,10 @@ namespace ffadapt
 
   void AdaptiveController::dlsSolve(const Eigen::Ref<const MatrixXd> & H_em, int k)
   {
-    const int n = n_;
     if (settings_.dls_damping > 0.0)
     {
-      // A = [H_em, λ I] (6, n+6); A^T = Q R, so A = R^T Q^T and the minimum-norm solution of
-      // A y = r is y = Q [R^-T r; 0]
-      dls_aug_t_.topRows(n) = H_em.transpose();
-      qr_.compute(dls_aug_t_);
-      dls_y_.setZero();
-      auto z = dls_y_.topRows<6>().leftCols(k);
-      z = dls_rhs_.leftCols(k);
-      qr_.matrixQR()
-        .topLeftCorner<6, 6>()
-        .triangularView<Eigen::Upper>()
-        .transpose()
-        .solveInPlace(z);
-      auto y = dls_y_.leftCols(k);
-      if (k == 1)
-      {
-        Eigen::Matrix<double, 1, 1> work;
-        qr_.householderQ().applyThisOnTheLeft(y, work);
-      }
-      else
-        qr_.householderQ().applyThisOnTheLeft(y, dls_work_);
+      dls_.compute(H_em);
+      dls_.solve(dls_rhs_, k, dls_y_);
       return;
     }
     svd_.compute(H_em);
@@ -222,7 +201,7 @@ namespace ffadapt
     for (int c = 0; c < k; ++c)
     {
       const VectorXd Ur = (svd_.matrixU().transpose() * dls_rhs_.col(c)).cwiseQuotient(sv);
-      dls_y_.col(c).head(n).noalias() = svd_.matrixV() * Ur;
+      dls_y_.col(c).noalias() = svd_.matrixV() * Ur;
     }
   }
 
@@ -242,7 +221,7 @@ namespace ffadapt
     regressor_.inertia(settings_.a_hat0, H_hat_);
     dls_rhs_.col(0).noalias() = H_hat_.topLeftCorner<6, 6>() * eta_;
     dlsSolve(H_hat_.topRightCorner(6, n_), 1);
-    state.tail(n_) = -dls_y_.col(0).head(n_);
+    state.tail(n_) = -dls_y_.col(0);
   }
 
   void AdaptiveController::compute(
@@ -274,7 +253,7 @@ namespace ffadapt
     {
       dls_rhs_.col(0).noalias() = H_hat_.topLeftCorner<6, 6>() * eta_; // (11b)
       dlsSolve(H_em, 1);
-      phidot_r_ = -dls_y_.col(0).head(n);
+      phidot_r_ = -dls_y_.col(0);
     }
     v_r_ << eta_, phidot_r_;
     a_r_ << etadot_, VectorXd::Zero(n); // [etadot; 0] until phiddot_r is known
@@ -301,12 +280,12 @@ namespace ffadapt
       y_ = phidot_c_ - phidot_r_;
       dls_rhs_.col(1).noalias() = H_em * y_;
       dlsSolve(H_em, 2);
-      phiddot_r_ = -dls_y_.col(0).head(n) + settings_.nullspace_gain * (y_ - dls_y_.col(1).head(n));
+      phiddot_r_ = -dls_y_.col(0) + settings_.nullspace_gain * (y_ - dls_y_.col(1));
     }
     else
     {
       dlsSolve(H_em, 1);
-      phiddot_r_ = -dls_y_.col(0).head(n); // (11a)
+      phiddot_r_ = -dls_y_.col(0); // (11a)
     }
     a_r_.tail(n) = phiddot_r_;
 

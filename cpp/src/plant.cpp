@@ -52,6 +52,8 @@ namespace ffadapt
       throw std::invalid_argument("base_offset: non-finite entry");
     base_offset_ = pinocchio::SE3(base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
     tau_full_.setZero(model_.nv);
+    q_.setZero(model_.nq);
+    v_.setZero(model_.nv);
     H_.setZero(model_.nv, model_.nv);
   }
 
@@ -61,15 +63,24 @@ namespace ffadapt
     const Eigen::Ref<const VectorXd> & tau_inv,
     Eigen::Ref<VectorXd> vdot)
   {
+    // plain vectors: the call is then libpinocchio_default's instantiation, the one the
+    // floor times
+    q_ = q;
+    v_ = v;
     tau_full_.tail(model_.nv - 6) = tau_inv;
-    vdot = pinocchio::aba(model_, data_, q, v, tau_full_);
+    vdot = pinocchio::aba(model_, data_, q_, v_, tau_full_);
   }
 
   void Plant::integrate(
     const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & theta,
     Eigen::Ref<VectorXd> q_out) const
   {
-    pinocchio::integrate(model_, q, theta, q_out);
+    // pinocchio::integrate's arithmetic without its joint visitor: the free flyer on SE(3),
+    // then the joints, all of one coordinate per degree of freedom (nq = nv + 1, checked
+    // when the model was built), on their vector spaces
+    typedef pinocchio::SpecialEuclideanOperationTpl<3, double, 0> SE3Group;
+    SE3Group().integrate(q.head<7>(), theta.head<6>(), q_out.head<7>());
+    q_out.tail(model_.nv - 6) = q.tail(model_.nv - 6) + theta.tail(model_.nv - 6);
   }
 
   Vector6d Plant::pullback(const Vector6d & theta_root, const Vector6d & v_root) const
@@ -122,6 +133,7 @@ namespace ffadapt
     checkSize(v.size(), model_.nv, "v");
     checkSize(tau_inv.size(), model_.nv - 6, "tau");
     pinocchio::Data data(model_);
+    const VectorXd qv = q, vv = v; // as aba() calls it
     VectorXd tau = VectorXd::Zero(model_.nv);
     tau.tail(model_.nv - 6) = tau_inv;
     std::vector<double> samples;
@@ -129,7 +141,7 @@ namespace ffadapt
     {
       const auto t0 = std::chrono::steady_clock::now();
       for (int c = 0; c < std::max(1, calls); ++c)
-        pinocchio::aba(model_, data, q, v, tau);
+        pinocchio::aba(model_, data, qv, vv, tau);
       const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
       samples.push_back(dt.count() / std::max(1, calls));
     }

@@ -52,9 +52,13 @@ namespace ffadapt
     v_k_.assign(nb, Vector6d::Zero());
     w_k_.assign(nb, Vector6d::Zero());
     alpha_k_.assign(nb, Vector6d::Zero());
-    PhiM_.assign(nb, Matrix6x10d::Zero());
+    Phi_.assign(nb, Matrix6x10d::Zero());
+    Phi_quad_.assign(nb, Matrix6x10d::Zero());
+    half_vxw_.assign(nb, Vector6d::Zero());
     v_r_.setZero(nv_);
     a_r_.setZero(nv_);
+    q_.setZero(model_.nq);
+    v_.setZero(nv_);
     IJ_.setZero(6, nv_);
   }
 
@@ -62,12 +66,14 @@ namespace ffadapt
   {
     checkSize(q.size(), model_.nq, "q");
     checkSize(v.size(), nv_, "v");
-    pinocchio::crba(model_, data_, q);
+    q_ = q; // plain vectors: libpinocchio_default's instantiations, the floor's
+    v_ = v;
+    pinocchio::crba(model_, data_, q_);
     // crba fills the upper triangle only (Python's pin.crba symmetrises)
     data_.M.triangularView<Eigen::StrictlyLower>() =
       data_.M.transpose().triangularView<Eigen::StrictlyLower>();
     H_known_ = data_.M;
-    C_known_ = pinocchio::computeCoriolisMatrix(model_, data_, q, v);
+    C_known_ = pinocchio::computeCoriolisMatrix(model_, data_, q_, v_);
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       const int jid = bodies_[k].joint_id;
@@ -77,7 +83,7 @@ namespace ffadapt
         pinocchio::getJointJacobianTimeVariation(
           model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, dJ_[k]);
       }
-      v_k_[k].noalias() = J_[k] * v;
+      v_k_[k].noalias() = J_[k] * v_;
     }
   }
 
@@ -85,39 +91,46 @@ namespace ffadapt
   {
     checkSize(v_r.size(), nv_, "v_r");
     v_r_ = v_r;
+    Matrix6x10d Phi_plus, Phi_minus;
+    const pinocchio::Motion zero = pinocchio::Motion::Zero();
     for (size_t k = 0; k < bodies_.size(); ++k)
+    {
       w_k_[k].noalias() = J_[k] * v_r_;
+      const pinocchio::Motion v(v_k_[k]), w(w_k_[k]);
+      // 1/2 (v x* I w + w x* I v), by polarisation of the quadratic term of bodyRegressor
+      pinocchio::bodyRegressor(v + w, zero, Phi_plus);
+      pinocchio::bodyRegressor(v - w, zero, Phi_minus);
+      Phi_quad_[k] = 0.25 * (Phi_plus - Phi_minus);
+      half_vxw_[k] = 0.5 * v.cross(w).toVector();
+    }
   }
 
   void Regressor::setReferenceAcceleration(const Eigen::Ref<const VectorXd> & a_r)
   {
     checkSize(a_r.size(), nv_, "a_r");
     a_r_ = a_r;
-    Matrix6x10d Phi, Phi_plus, Phi_minus;
+    const pinocchio::Motion zero = pinocchio::Motion::Zero();
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       alpha_k_[k].noalias() = J_[k] * a_r_;
       alpha_k_[k].noalias() += dJ_[k] * v_r_;
-      const pinocchio::Motion v(v_k_[k]), w(w_k_[k]);
-      const pinocchio::Motion zero = pinocchio::Motion::Zero();
-      // I (alpha + 1/2 v x w) + 1/2 (v x* I w + w x* I v), by polarisation of the quadratic term
-      const pinocchio::Motion acc(alpha_k_[k] + 0.5 * v.cross(w).toVector());
-      pinocchio::bodyRegressor(zero, acc, Phi);
-      pinocchio::bodyRegressor(v + w, zero, Phi_plus);
-      pinocchio::bodyRegressor(v - w, zero, Phi_minus);
-      Phi += 0.25 * (Phi_plus - Phi_minus);
-      PhiM_[k].noalias() = Phi * bodies_[k].M;
+      // I (alpha + 1/2 v x w) + 1/2 (v x* I w + w x* I v)
+      const pinocchio::Motion acc(alpha_k_[k] + half_vxw_[k]);
+      pinocchio::bodyRegressor(zero, acc, Phi_[k]);
+      Phi_[k] += Phi_quad_[k];
     }
   }
 
   void Regressor::effort(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<VectorXd> out) const
   {
     checkSize(a.size(), nParams(), "a");
-    out.noalias() = H_known_ * a_r_;
-    out.noalias() += C_known_ * v_r_;
+    out.noalias() = H_known_.lazyProduct(a_r_);
+    out.noalias() += C_known_.lazyProduct(v_r_);
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector6d f = PhiM_[k] * a.segment<10>(10 * Eigen::Index(k));
+      // Phi_k M_k a_k, never forming Phi_k M_k
+      const Vector10d pi = bodies_[k].M * a.segment<10>(10 * Eigen::Index(k));
+      const Vector6d f = Phi_[k] * pi;
       out.noalias() += J_[k].transpose() * f;
     }
   }
@@ -129,7 +142,8 @@ namespace ffadapt
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       const Vector6d Ju = J_[k] * u;
-      out.segment<10>(10 * Eigen::Index(k)).noalias() = PhiM_[k].transpose() * Ju;
+      const Vector10d PhiT_Ju = Phi_[k].transpose() * Ju;
+      out.segment<10>(10 * Eigen::Index(k)).noalias() = bodies_[k].M.transpose() * PhiT_Ju;
     }
   }
 
@@ -145,8 +159,8 @@ namespace ffadapt
         out.topLeftCorner<6, 6>() += I; // J = [I 0]
       else
       {
-        IJ_.noalias() = I * J_[k];
-        out.noalias() += J_[k].transpose() * IJ_;
+        IJ_.noalias() = I.lazyProduct(J_[k]);
+        out += J_[k].transpose().lazyProduct(IJ_); // small: no GEMM blocking
       }
     }
   }
@@ -162,7 +176,8 @@ namespace ffadapt
     W.noalias() = H_known_ * a_r_;
     W.noalias() += C_known_ * v_r_;
     for (size_t k = 0; k < bodies_.size(); ++k)
-      Yfull.middleCols<10>(10 * Eigen::Index(k)).noalias() = J_[k].transpose() * PhiM_[k];
+      Yfull.middleCols<10>(10 * Eigen::Index(k)).noalias() =
+        J_[k].transpose() * (Phi_[k] * bodies_[k].M);
   }
 
   double Regressor::timeFloor(
@@ -171,6 +186,7 @@ namespace ffadapt
     checkSize(q.size(), model_.nq, "q");
     checkSize(v.size(), nv_, "v");
     pinocchio::Data data(model_);
+    const VectorXd qv = q, vv = v; // as update() calls them
     Matrix6Xd J = Matrix6Xd::Zero(6, nv_), dJ = Matrix6Xd::Zero(6, nv_);
     std::vector<double> samples;
     for (int r = 0; r < std::max(1, repeat); ++r)
@@ -178,8 +194,8 @@ namespace ffadapt
       const auto t0 = std::chrono::steady_clock::now();
       for (int c = 0; c < std::max(1, calls); ++c)
       {
-        pinocchio::crba(model_, data, q);
-        pinocchio::computeCoriolisMatrix(model_, data, q, v);
+        pinocchio::crba(model_, data, qv);
+        pinocchio::computeCoriolisMatrix(model_, data, qv, vv);
         for (const UncertainBody & b : bodies_)
           if (b.joint_id != 1)
           {

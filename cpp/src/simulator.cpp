@@ -95,7 +95,11 @@ namespace ffadapt
   {
     if (!(q.allFinite() && v.allFinite() && xc.allFinite()))
       throw Stop{"non_finite", "non-finite state at " + at(t)};
-    trajectory_(t, ref_);
+    if (t != ref_time_) // RK4's two mid stages share a time, its last is the next first
+    {
+      trajectory_(t, ref_);
+      ref_time_ = t;
+    }
     try
     {
       controller_.compute(q, v, ref_, xc, out);
@@ -228,13 +232,14 @@ namespace ffadapt
     const SimulatorSettings & s = settings_;
     const long ctrl_steps = steps / s.substeps;
     const long rows = ctrl_steps / s.record_every + 1;
-    if (rows > 50000000L / std::max(1, 2 * n_ + 60))
+    if (rows > 2147483647L)
       throw std::invalid_argument("too many rows to record: " + std::to_string(rows));
     RunResult result;
     Recorder & rec = result.record;
     rec.allocate((int)rows, n_, controller_.p());
     VectorXd q = q0, v = v0, xc = VectorXd::Zero(nx_);
     trajectory_(0.0, ref_);
+    ref_time_ = 0.0;
     controller_.initialState(q, v, ref_, xc);
     ControlOutput out;
     long step = 0;

@@ -6,11 +6,10 @@
 #ifndef FFADAPT_CONTROLLER_HPP
 #define FFADAPT_CONTROLLER_HPP
 
+#include "ffadapt/dls.hpp"
 #include "ffadapt/fwd.hpp"
 #include "ffadapt/regressor.hpp"
 
-#include <Eigen/Householder>
-#include <Eigen/QR>
 #include <Eigen/SVD>
 
 namespace ffadapt
@@ -134,10 +133,10 @@ namespace ffadapt
     /// \brief The joint-centring rate phidot_c = -K_c W (φ' - φ'_mid) [rad/s].
     void centeringRate(const Eigen::Ref<const VectorXd> & q);
 
-    /// \brief H_em^+ R for the k columns of R (6, k), H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1:
-    ///        for λ > 0 the first n entries of the minimum-norm solution of [H_em, λ I] y = r
-    ///        (Householder QR of the transpose: the LAPACK gels of the reference), for λ = 0
-    ///        the pseudo-inverse from the SVD (SingularityError when rank deficient).
+    /// \brief dls_y_ = H_em^+ dls_rhs_ for its first k columns, H_em^+ = H_em^T (H_em H_em^T +
+    ///        λ² I)^-1: for λ > 0 the minimum-norm solution of [H_em, λ I] y = r
+    ///        (DampedLeastSquares, the LAPACK gels of the reference), for λ = 0 the
+    ///        pseudo-inverse from the SVD (SingularityError when rank deficient).
     void dlsSolve(const Eigen::Ref<const MatrixXd> & H_em, int k);
 
     Regressor regressor_;
@@ -152,10 +151,8 @@ namespace ffadapt
     VectorXd phidot_r_, v_r_, a_r_, v_printed_, b_, rhs_full_, phiddot_r_, s_q_, u_, y_, phidot_c_;
     VectorXd a_hat_dot_, regressor_u_;
     Eigen::Matrix<double, 6, 2> dls_rhs_;
-    MatrixXd dls_aug_t_;     // [H_em, λ I]^T, (n+6, 6)
-    MatrixXd dls_y_;         // (n+6, 2) solutions
-    Eigen::Matrix<double, 1, 2> dls_work_;
-    Eigen::HouseholderQR<MatrixXd> qr_;
+    Eigen::Matrix<double, Eigen::Dynamic, 2> dls_y_; // (n, 2) solutions
+    DampedLeastSquares dls_;
     Eigen::JacobiSVD<MatrixXd> svd_;
   };
 

@@ -68,7 +68,7 @@ namespace ffadapt
     pinocchio::Data data_, kin_data_;
     pinocchio::FrameIndex base_frame_;
     pinocchio::SE3 base_offset_;
-    VectorXd tau_full_;
+    VectorXd q_, v_, tau_full_;
     MatrixXd H_;
   };
 

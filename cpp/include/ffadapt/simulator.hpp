@@ -13,6 +13,7 @@
 #include "ffadapt/trajectory.hpp"
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -137,6 +138,7 @@ namespace ffadapt
 
     // workspaces
     Reference ref_;
+    double ref_time_ = std::numeric_limits<double>::quiet_NaN(); // the time of ref_
     ControlOutput stage_out_;
     VectorXd z0_, z_, k_[4], qi_, a_, q_base_, v_base_;
   };
