@@ -29,51 +29,39 @@ for λ = 0 and perturbed by O(λ² / σ_min(H_em)²) otherwise.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..exceptions import SingularityError, StateError
 from ..gains import Gains
 from ..model import FreeFloatingRobot
-from ..orientation import error_and_rate
+from ..orientation import orientation_error, orientation_error_rate
 from ..regressor import Regressor
 from .base import Controller, ControlOutput, Measurement, Reference
 
 READINGS = ("exact", "printed")
 
 
-def _check(x: np.ndarray, size: int, name: str) -> tuple[np.ndarray, list[float]]:
-    """``x`` as a float array of shape ``(size,)`` with finite entries, and as a list."""
+def _check(x: np.ndarray, size: int, name: str) -> np.ndarray:
+    """``x`` as a float array of shape ``(size,)`` with finite entries."""
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):
         raise StateError(name, f"shape {a.shape} but expected ({size},)")
-    values = a.tolist()
-    # the sum is the fast test (NaN and inf propagate); it can overflow only for entries
-    # near 1e308, which the exact test then clears
-    if not math.isfinite(sum(values)) and not np.isfinite(a).all():
+    if not np.isfinite(a).all():
         raise StateError(name, "non-finite entry")
-    return a, values
+    return a
 
 
-def _check_quat(x: list[float], name: str, tol: float = 1e-6) -> None:
-    nq = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
+def _check_quat(x: np.ndarray, name: str, tol: float = 1e-6) -> None:
+    nq = float(np.sqrt(x @ x))
     if abs(nq - 1.0) > tol:
         raise StateError(name, f"quaternion has norm {nq:.8g}, expected 1 (tolerance {tol})")
 
 
-def _rotation(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
-    """Rotation matrix of a unit quaternion, row-major (Eigen's formula, as ``pin.Quaternion``)."""
-    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-    twx, twy, twz = tx * w, ty * w, tz * w
-    txx, txy, txz = tx * x, ty * x, tz * x
-    tyy, tyz, tzz = ty * y, tz * y, tz * z
-    return (
-        1.0 - (tyy + tzz), txy - twz, txz + twy,
-        txy + twz, 1.0 - (txx + tzz), tyz - twx,
-        txz - twy, tyz + twx, 1.0 - (txx + tyy),
-    )  # fmt: skip
+def _blockwise(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``diag(M, M) x`` for a 3x3 ``M`` and a 6-vector ``x`` (linear, then angular block)."""
+    return (x.reshape(2, 3) @ M.T).ravel()
 
 
 class AdaptiveController(Controller):
@@ -131,7 +119,7 @@ class AdaptiveController(Controller):
                 f"gains are for n={gains.n}, p={gains.n_params}; robot has n={self.n}, p={self.p}",
             )
         self.gains = gains
-        self.a_hat0 = _check(a_hat0, self.p, "a_hat0")[0].copy()
+        self.a_hat0 = _check(a_hat0, self.p, "a_hat0").copy()
         self.adapt = bool(adapt)
         self.reading = reading
         self.dls_damping = float(dls_damping)
@@ -146,11 +134,6 @@ class AdaptiveController(Controller):
         self._mid = np.where(finite, 0.5 * (lo + hi), 0.0)
         half = np.where(finite, 0.5 * (hi - lo), 1.0)
         self._centering_weight = np.where(finite, 1.0 / half**2, 0.0)
-        self._gains_used: Gains | None = None  # the gains _reference_gain was built for
-        self._dls_buffer = np.zeros((6, self.n + 6))  # [H_em, λ I] for _dls_solve
-        self._dls_buffer[:, self.n :] = self.dls_damping * np.eye(6)
-        self._dls_rhs = np.zeros(self.n + 6)
-        self._dls_rhs2 = np.zeros((self.n + 6, 2))  # the null-space term's two right-hand sides
         self._zeros_n = np.zeros(self.n)
 
     # ------------------------------------------------------------------ interface
@@ -162,8 +145,8 @@ class AdaptiveController(Controller):
 
     def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
         """``[a_hat0, phidot_r(0)]`` with ``phidot_r(0) = -H_em^+ H_e eta(0)`` (11b)."""
-        q, v, qv, vv = self._measured(measurement)
-        eta_L, _, _, _ = self._output_reference(qv, vv, v, reference)
+        q, v = self._measured(measurement)
+        eta_L, _, _, _ = self._output_reference(q, v, reference)
         if self.reading == "printed":
             return self.a_hat0.copy()
         self.regressor.update(q, v)
@@ -175,14 +158,14 @@ class AdaptiveController(Controller):
         self, measurement: Measurement, reference: Reference, state: np.ndarray
     ) -> ControlOutput:
         p = self.p
-        q, v, qv, vv = self._measured(measurement)
-        state = _check(state, self.state_size(), "state")[0]
+        q, v = self._measured(measurement)
+        state = _check(state, self.state_size(), "state")
         a_hat = state[:p]
         phidot = v[6:]
 
         # (9), (10): reference output velocity/acceleration and reference error, LOCAL frame
         # (s itself enters only through [s; s_q] = v_r - v below)
-        eta, etadot, _, Lambda_s = self._output_reference(qv, vv, v, reference)
+        eta, etadot, _, Lambda_s = self._output_reference(q, v, reference)
 
         R = self.regressor
         R.update(q, v)
@@ -219,7 +202,7 @@ class AdaptiveController(Controller):
 
         # (14) and (12): tau = H_em^T etadot + H_m phiddot_r + c_me eta + c_m phidot_r + Λ_q s_q
         s_q = phidot_r - phidot
-        tau_inv = b[6:] + H_hat[6:, 6:].dot(phiddot_r) + self._Lambda_q_inv.dot(s_q)
+        tau_inv = b[6:] + H_hat[6:, 6:].dot(phiddot_r) + self._Lambda_q_inverted().dot(s_q)
 
         # (13): adaptation law, a_hat_dot = Γ⁻¹ (Y^T s + Z^T s_q)  (= -d/dt ã), [Y; Z] at a_r;
         # [s; s_q] = v_r - v
@@ -237,78 +220,53 @@ class AdaptiveController(Controller):
         )
 
     # ------------------------------------------------------------------ pieces
-    def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray, list[float], list[float]]:
-        q, qv = _check(m.q, 7 + self.n, "measurement.q")
-        v, vv = _check(m.v, 6 + self.n, "measurement.v")
-        _check_quat(qv[3:7], "measurement.q[3:7]")
-        return q, v, qv, vv
+    def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        q = _check(m.q, 7 + self.n, "measurement.q")
+        v = _check(m.v, 6 + self.n, "measurement.v")
+        _check_quat(q[3:7], "measurement.q[3:7]")
+        return q, v
 
-    def _reference_gain(self) -> np.ndarray:
-        """The (18, 30) matrix of :meth:`_output_reference` for the current gains."""
-        g = self.gains
-        if g is not self._gains_used:
-            K, L, I6, Z = g.K_v, g.Lambda, np.eye(6), np.zeros((6, 6))
-            self._big = np.block([[K, Z, Z, I6, Z], [Z, K, Z, Z, I6], [L @ K, Z, L, Z, Z]])
-            # Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose
-            # joints are reversed with opposite sign (τ' = -rev(τ), s_q' = -rev(s_q)), so the
-            # gain there is Λ_q reversed in both indices (the signs cancel)
-            self._Lambda_q_inv = np.ascontiguousarray(g.Lambda_q[::-1, ::-1])
-            self._gains_used = g
-        return self._big
+    def _Lambda_q_inverted(self) -> np.ndarray:
+        """Λ_q on the inverted chain. Λ_q is given in URDF joint order; (12) is written on the
+        inverted chain, whose joints are reversed with opposite sign (τ' = -rev(τ),
+        s_q' = -rev(s_q)), so the gain there is Λ_q reversed in both indices (the signs
+        cancel)."""
+        return self.gains.Lambda_q[::-1, ::-1]
 
     def _output_reference(
-        self, qv: list[float], vv: list[float], v: np.ndarray, ref: Reference
+        self, q: np.ndarray, v: np.ndarray, ref: Reference
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(9)-(10) in the world frame, returned in the LOCAL frame with exact derivative.
 
-        Returns ``eta_L``, ``etadot_L``, ``s_L`` and the Cartesian term ``R^T Λ s_w``.
+        Returns ``eta_L``, ``etadot_L``, ``s_L`` and the Cartesian term ``R^T Λ s_w``, each
+        (6,)::
 
-        The 3-vector algebra is done on floats (each numpy call costs more than it), the
-        gains in one product::
+            eta_w    = twist_d + K_v x_tilde,        x_tilde = [p_d - p; e_o]       (9)
+            etadot_w = accel_d + K_v xdot_tilde,     xdot_tilde = d/dt x_tilde
+            s_w      = eta_w - xdot_w                                               (10)
 
-            [eta_w; etadot_w; Λ s_w] = [[K_v, 0, 0, I, 0], [0, K_v, 0, 0, I], [Λ K_v, 0, Λ, 0, 0]]
-                                       @ [x_tilde; xdot_tilde; twist_d - xdot_w; twist_d; accel_d]
-
-        (``Λ s_w = Λ (twist_d + K_v x_tilde - xdot_w)``), then each 3-block is rotated by
-        ``R^T`` and ``etadot_L`` gets ``- omega_L x eta_L``.
+        with ``xdot_w`` the measured twist in the world frame and ``e_o`` the quaternion
+        error of §III-A (its exact rate from the measured angular velocity); then
+        ``eta_L = R^T eta_w`` and ``etadot_L = R^T etadot_w - omega_L x eta_L`` on each
+        3-block.
         """
-        pv = _check(ref.pose, 7, "reference.pose")[1]
-        _check_quat(pv[3:], "reference.pose[3:7]")
-        td = _check(ref.twist, 6, "reference.twist")[1]
-        ad = _check(ref.accel, 6, "reference.accel")[1]
-        rot = _rotation(*qv[3:7])
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
-        # xdot_w: world-frame linear and angular velocity of the end-effector, R v_L, R omega_L
-        v0, v1, v2, w0, w1, w2 = vv[:6]
-        vw0 = r00 * v0 + r01 * v1 + r02 * v2
-        vw1 = r10 * v0 + r11 * v1 + r12 * v2
-        vw2 = r20 * v0 + r21 * v1 + r22 * v2
-        ww = (
-            r00 * w0 + r01 * w1 + r02 * w2,
-            r10 * w0 + r11 * w1 + r12 * w2,
-            r20 * w0 + r21 * w1 + r22 * w2,
-        )
-        e_o, de_o = error_and_rate(qv[3:7], pv[3:], ww, td[3:])
-        de_p = [td[0] - vw0, td[1] - vw1, td[2] - vw2]
-        x = [
-            pv[0] - qv[0], pv[1] - qv[1], pv[2] - qv[2], *e_o,  # x_tilde = [e_p; e_o]
-            *de_p, *de_o,  # xdot_tilde
-            *de_p, td[3] - ww[0], td[4] - ww[1], td[5] - ww[2],  # twist_d - xdot_w
-            *td, *ad,
-        ]  # fmt: skip
-        Y = self._reference_gain().dot(np.array(x))  # [eta_w; etadot_w] (9), Λ s_w (10)
-        # R^T y for each 3-block y (as rows: y^T R): eta_L, etadot_L (before the omega
-        # term), R^T Λ s_w
-        out = Y.reshape(6, 3).dot(np.array(rot).reshape(3, 3)).ravel().tolist()
-        for i in (0, 3):  # etadot_L -= omega_L x eta_L, on the linear and the angular block
-            ex, ey, ez = out[i : i + 3]
-            out[6 + i] -= w1 * ez - w2 * ey
-            out[7 + i] -= w2 * ex - w0 * ez
-            out[8 + i] -= w0 * ey - w1 * ex
-        # s_L = eta_L - v_L
-        out += (out[0] - v0, out[1] - v1, out[2] - v2, out[3] - w0, out[4] - w1, out[5] - w2)
-        arr = np.array(out)
-        return arr[0:6], arr[6:12], arr[18:24], arr[12:18]
+        pose_d = _check(ref.pose, 7, "reference.pose")
+        _check_quat(pose_d[3:], "reference.pose[3:7]")
+        twist_d = _check(ref.twist, 6, "reference.twist")
+        accel_d = _check(ref.accel, 6, "reference.accel")
+        K_v, Lambda = self.gains.K_v, self.gains.Lambda
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        xdot_w = _blockwise(R, v[:6])  # world-frame velocity of the origin, angular velocity
+        e_o = orientation_error(q[3:7], pose_d[3:])
+        de_o = orientation_error_rate(q[3:7], pose_d[3:], xdot_w[3:], twist_d[3:])
+        x_tilde = np.concatenate([pose_d[:3] - q[:3], e_o])
+        xdot_tilde = np.concatenate([twist_d[:3] - xdot_w[:3], de_o])
+        eta_w = twist_d + K_v @ x_tilde  # (9)
+        etadot_w = accel_d + K_v @ xdot_tilde
+        s_w = eta_w - xdot_w  # (10)
+        eta = _blockwise(R.T, eta_w)
+        etadot = _blockwise(R.T, etadot_w) - _blockwise(pin.skew(v[3:6]), eta)  # ω_L x η_L
+        return eta, etadot, eta - v[:6], _blockwise(R.T, Lambda @ s_w)
 
     def _centering_rate(self, q: np.ndarray) -> np.ndarray:
         """``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²): the null-space
@@ -327,14 +285,8 @@ class AdaptiveController(Controller):
         """
         n = self.n
         if self.dls_damping > 0.0:
-            aug = self._dls_buffer
-            aug[:, :n] = H_em
-            if r.ndim == 1:
-                rhs = self._dls_rhs  # entries 6.. stay zero (gels works on a copy)
-            elif r.shape[1] == 2:
-                rhs = self._dls_rhs2
-            else:
-                rhs = np.zeros((n + 6, r.shape[1]))
+            aug = np.hstack([H_em, self.dls_damping * np.eye(6)])
+            rhs = np.zeros((n + 6, *r.shape[1:]))
             rhs[:6] = r
             _, y, info = lapack.dgels(aug, rhs)
             if info == 0:
