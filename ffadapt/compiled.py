@@ -41,6 +41,9 @@ except ImportError as e:  # pragma: no cover - depends on the install
     _core = None
     _IMPORT_ERROR = str(e).splitlines()[0] if str(e) else type(e).__name__
 
+#: the most integration steps one compiled run takes (the core counts them in 64 bits)
+MAX_STEPS = 2**62
+
 #: the backends simulate() accepts
 BACKENDS = ("auto", "compiled", "python")
 
@@ -252,6 +255,11 @@ class CompiledSimulator:
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
         self.controller._measured(Measurement(0.0, q, v))  # the reference's input checks
         steps = round(duration / self.dt)
+        if steps > MAX_STEPS:
+            raise ConfigError(
+                f"duration {duration:g} s is {steps:.3g} steps of dt = {self.dt:g} s, more than "
+                f"the compiled core runs ({MAX_STEPS:.3g})"
+            )
         ctrl_steps = steps // self.substeps
         bar, callback = None, None
         if progress:
