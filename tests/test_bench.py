@@ -50,6 +50,16 @@ def test_bench_quick_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[s
     for t in r["targets"].values():
         assert isinstance(t["met"], bool)
     assert r["machine"]["cores"] >= 1 and r["machine"]["pinocchio"] == pin.__version__
+    from ffadapt import compiled
+
+    if compiled.is_available():  # the compiled figures on top, the Python ones beside them
+        assert r["backend"] == "compiled" and r["floor_timed_in"] == "C++ loop"
+        for key in TOP_LEVEL:
+            assert isinstance(r["python"][key], float) and math.isfinite(r["python"][key]), key
+            assert r["python"][key] != r[key], key  # measured, not copied
+        assert "compiled" in out and "python" in out
+    else:
+        assert r["backend"] == "python" and "python" not in r
 
 
 def test_bench_bad_repeat_is_a_one_line_error(capsys: pytest.CaptureFixture[str]) -> None:
