@@ -29,7 +29,8 @@ list(APPEND CMAKE_PREFIX_PATH "${CMEEL_PREFIX}")
 find_package(nanobind CONFIG REQUIRED)
 find_package(pinocchio REQUIRED)
 
-# NOMINSIZE: nanobind compiles with -Os otherwise (aba 20 us instead of 2.3 us)
+# NOMINSIZE: nanobind compiles with -Os otherwise (aba 20 us instead of 2.3 us);
+# NOSTRIP: keep the symbols, so that a profile (perf) names the core's functions (1.2 MB)
 nanobind_add_module(_core NOMINSIZE NOSTRIP
   cpp/bindings.cpp
   cpp/src/model.cpp
