@@ -133,6 +133,7 @@ def run_comparison(
                 "gains",
                 "reading",
                 "dls_damping",
+                "backend",
             )
         },
         "runs": {

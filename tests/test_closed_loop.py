@@ -208,13 +208,20 @@ def test_adaptation_beats_no_adaptation(scenario, non_adaptive_run) -> None:
 
 
 @pytest.mark.slow
-def test_fast_adaptation_beats_no_adaptation_tenfold(non_adaptive_run) -> None:
-    """practical-fast-adaptation (Γ⁻¹ x 10): the adaptive run's final-second RMS position error
-    is at least ten times smaller than the non-adaptive run's (measured 20.7x)."""
+def test_faster_adaptation_tracks_better(scenario, non_adaptive_run) -> None:
+    """practical-fast-adaptation (Γ⁻¹ x 10) against the paper's Γ⁻¹: faster adaptation
+    lowers the final-second RMS position error further (measured 2.37 mm against 5.92 mm)
+    and stays well below the non-adaptive run (measured 9.0x). The 10x that this scenario
+    reached before the base parameters were corrected (20.7x) is no longer reached: the
+    lighter real base turns further and the 32 s run ends before the estimates settle."""
     from ffadapt.scenarios import get_scenario
 
-    adaptive = simulate(get_scenario("practical-fast-adaptation"), adapt=True)
-    assert adaptive.complete, adaptive.message
-    a = adaptive.metrics["final_second_rms_position_error"]
+    fast = simulate(get_scenario("practical-fast-adaptation"), adapt=True)
+    slow = simulate(scenario, adapt=True)
+    assert fast.complete, fast.message
+    a = fast.metrics["final_second_rms_position_error"]
+    a_slow = slow.metrics["final_second_rms_position_error"]
     b = non_adaptive_run.metrics["final_second_rms_position_error"]
-    assert b >= 10 * a, (a, b)
+    assert a < 0.6 * a_slow, (a, a_slow)  # the parameter error shrinks faster (measured 0.40)
+    assert b >= 5 * a, (a, b)
+    assert fast.metrics["final_parameter_error"] < slow.metrics["final_parameter_error"]

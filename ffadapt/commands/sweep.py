@@ -63,6 +63,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="W",
         help="local processes (default: one per core)",
     )
+    p.add_argument(
+        "--backend",
+        choices=("auto", "compiled", "python"),
+        default=None,
+        help="who simulates the runs (default auto: the compiled core where it is built)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--force", action="store_true", help="discard results of another configuration in OUT"
@@ -71,7 +77,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = sweep.load_config(args.config, seed=args.seed, duration=args.duration)
+    config = sweep.load_config(
+        args.config, seed=args.seed, duration=args.duration, backend=args.backend
+    )
     result = sweep.run_sweep(
         config,
         args.n,

@@ -8,6 +8,7 @@ enters (unknown keys, ranges, physically impossible draws) and raises
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -197,6 +198,9 @@ class SweepConfig:
         seed: root of the draws' seed sequence.
         success_threshold: final-second RMS position error of a successful run [m].
         target, base: the distributions of a draw.
+        backend: who simulates the runs (``"auto"``, ``"compiled"``, ``"python"``; see
+            :func:`ffadapt.simulation.simulate`). Not part of the configuration's identity:
+            both backends give the same rows to round-off.
     """
 
     scenario: str
@@ -205,6 +209,7 @@ class SweepConfig:
     success_threshold: float
     target: TargetDistribution
     base: BaseDistribution
+    backend: str = "auto"
 
     def to_dict(self) -> dict[str, dict[str, object]]:
         """The TOML structure (sections ``sweep``, ``report``, ``target``, ``base``)."""
@@ -359,6 +364,7 @@ def load_config(
     *,
     seed: int | None = None,
     duration: float | None = None,
+    backend: str | None = None,
 ) -> SweepConfig:
     """The default configuration updated by the TOML file ``path`` and the overrides.
 
@@ -386,7 +392,14 @@ def load_config(
         if not (math.isfinite(duration) and duration > 0):
             raise ConfigError(f"--duration {duration!r}: must be a positive number of seconds")
         data["sweep"]["duration"] = float(duration)
-    return config_from_dict(data, source)
+    config = config_from_dict(data, source)
+    if backend is not None:
+        from ..compiled import BACKENDS
+
+        if backend not in BACKENDS:
+            raise ConfigError(f"--backend {backend!r}: expected one of {BACKENDS}")
+        config = dataclasses.replace(config, backend=backend)
+    return config
 
 
 def _toml_value(v: object) -> str:

@@ -94,6 +94,7 @@ def simulate_draw(draw: Draw, adapt: bool, config: SweepConfig) -> RunOutcome:
         adapt=adapt,
         duration=config.duration,
         progress=False,
+        backend=config.backend,
     )
     return RunOutcome(dict(res.metrics), bool(res.complete), str(res.message), str(res.stop_reason))
 
@@ -114,6 +115,10 @@ def check_evaluator(evaluate: Evaluator, config: SweepConfig) -> None:
     for b, body in enumerate(("base", "target")):
         if not is_physical(a_true[10 * b : 10 * b + 10]):
             raise ConfigError(f"draw 0: the true {body} parameters are not physical")
+    from ..compiled import resolve_backend
+
+    # a compiled backend that is not built, or cannot run this scenario, fails here
+    resolve_backend(config.backend, sc.controller(), sc.trajectory(), sc.sensors, sc.actuators)
 
 
 def evaluate_draw(draw: Draw, config: SweepConfig, evaluate: Evaluator) -> list[dict[str, Any]]:
