@@ -1,14 +1,21 @@
-"""Locations of the files that ship with ffadapt."""
+"""Locations of the files that ship inside the ffadapt package (``ffadapt/models``,
+``ffadapt/data``), found with :mod:`importlib.resources` so that they are there whether
+ffadapt runs from a checkout, an editable install or a wheel."""
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
-#: the repository's ``models/`` folder (ffadapt is installed in editable mode from it)
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+def package_file(*parts: str) -> Path:
+    """Path of a file shipped in the package, e.g. ``package_file("models", "chaser.urdf")``.
+
+    ffadapt is installed as plain files (never zipped), so the resource is a file on disk.
+    """
+    return Path(str(resources.files("ffadapt").joinpath(*parts)))
 
 
 def model_path(name: str) -> Path:
-    """Path of a model shipped in ``models/`` (``name`` with or without ``.urdf``)."""
-    p = MODELS_DIR / (name if name.endswith(".urdf") else f"{name}.urdf")
-    return p
+    """Path of a model shipped in ``ffadapt/models/`` (``name`` with or without ``.urdf``)."""
+    return package_file("models", name if name.endswith(".urdf") else f"{name}.urdf")

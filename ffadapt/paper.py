@@ -1,4 +1,4 @@
-"""The paper's numbers (§IV, Tables II-VI) and the chaser shipped in ``models/``."""
+"""The paper's numbers (§IV, Tables II-VI) and the chaser shipped in ``ffadapt/models/``."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ TARGET_LINK = "target"
 BASE_MASS = 168.0
 BASE_INERTIA = (21.6, 24.0, 26.4)
 #: §IV: the real base is "0.8 times smaller" than Table III (mass and inertia): 134.4 kg,
-#: diag(17.28, 19.2, 21.12) kg m^2, as written in ``models/chaser.urdf``
+#: diag(17.28, 19.2, 21.12) kg m^2, as written in ``ffadapt/models/chaser.urdf``
 TRUE_BASE_RATIO = 0.8
 #: Table IV: the real target [kg], [kg m^2] (zero in the planned model)
 TARGET_MASS = 140.0

@@ -2,7 +2,7 @@
 
 The ``"paper"`` scenario is §IV with every number as printed; ``"practical"`` is the same
 experiment with gains a 1 kHz controller can realise. Both put the chaser of
-``models/chaser.urdf`` holding the target on a circle of radius 0.30 m inclined 30 deg
+``ffadapt/models/chaser.urdf`` holding the target on a circle of radius 0.30 m inclined 30 deg
 about the inertial x axis, from rest with zero total momentum; true parameters from the
 URDF (the real system: base 0.8 x Table III, target Table IV, centre-of-mass offsets of
 Tables V and VI), planned ones with the target's parameters zero and the base of Table III,

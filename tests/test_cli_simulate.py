@@ -26,7 +26,7 @@ def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def test_writes_run_directory(tmp_path: Path) -> None:
-    out = tmp_path / "paper"
+    out = tmp_path / "practical"
     assert main(["simulate", "--out", str(out), *SHORT]) == 0
     for name in (
         "robot.urdf",
@@ -44,7 +44,7 @@ def test_writes_run_directory(tmp_path: Path) -> None:
         assert run.complete and run.metadata["adapt"] is adapt
         assert run.metadata["mode"] == "continuous" and run.metadata["control_rate"] is None
         assert run.t[-1] == pytest.approx(0.05)
-        assert summary["runs"][label]["steps"] == 500  # the paper scenario's step is 0.1 ms
+        assert summary["runs"][label]["steps"] == 50  # the default (practical) step is 1 ms
     # the URDF written is the true model: its base mass is the paper's
     assert '<mass value="134.4' in (out / "robot.urdf").read_text()
 
@@ -58,7 +58,7 @@ def test_sampled_mode_and_format(tmp_path: Path) -> None:
     run = load_run(out / "adaptive" / "trajectory.npz")
     assert run.metadata["control_rate"] == 500.0
     np.testing.assert_allclose(np.diff(run.t), 0.002)  # a row per control sample
-    # zero-order hold: the torque is constant over each 2 ms sample (twenty 0.1 ms steps)
+    # zero-order hold: the torque is constant over each 2 ms sample (two 1 ms steps)
     assert run.num_samples == 26
 
 
@@ -105,15 +105,16 @@ def test_unwritable_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
 
 def test_diverged_run_is_kept_and_exit_code_2(tmp_path: Path, capsys) -> None:
-    """A 0.1 s step is far too coarse: the run leaves the joint limits; what was simulated
-    is written, marked incomplete, and the CLI exits with 2."""
+    """A 0.25 s step is far too coarse (RK4 is unstable beyond h K_v = 2.8, here 5): the run
+    leaves the joint limits; what was simulated is written, marked incomplete, and the CLI
+    exits with 2."""
     out = tmp_path / "dv"
     argv = [
         "simulate",
         "--out",
         str(out),
         "--dt",
-        "0.1",
+        "0.25",
         "--duration",
         "30",
         "--adapt",

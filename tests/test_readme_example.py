@@ -16,7 +16,6 @@ def test_readme_python_example_runs(tmp_path: Path, capsys) -> None:
     assert body in readme, "README's Python example differs from docs/example_api.py"
     cwd = os.getcwd()
     os.chdir(tmp_path)
-    (tmp_path / "models").symlink_to(ROOT / "models")
     try:
         runpy.run_path(str(ROOT / "docs" / "example_api.py"), run_name="__main__")
     finally:

@@ -13,7 +13,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``model`` subparser to ``sub``, with :func:`run` as its ``func``."""
     p = sub.add_parser("model", help="print the model summary of a chaser URDF")
     p.add_argument(
-        "urdf", nargs="?", default=None, help="URDF file (default: the paper's chaser in models/)"
+        "urdf",
+        nargs="?",
+        default=None,
+        help="URDF file (default: the paper's chaser, ffadapt/models/chaser.urdf)",
     )
     p.add_argument(
         "--ee", default=None, metavar="LINK", help=f"end-effector link (default: {paper.EE_LINK!r})"

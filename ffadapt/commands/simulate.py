@@ -18,9 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--scenario",
-        default="paper",
+        default="practical",
         metavar="NAME",
-        help=f"scenario name (default: paper; known: {', '.join(sorted(SCENARIOS))})",
+        help=f"scenario name (default: practical; known: {', '.join(sorted(SCENARIOS))})",
     )
     p.add_argument(
         "--duration",

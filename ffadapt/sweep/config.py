@@ -22,6 +22,7 @@ from typing import Any, overload
 
 import numpy as np
 
+from .._paths import package_file
 from ..exceptions import ConfigError
 
 if sys.version_info >= (3, 11):
@@ -30,7 +31,7 @@ else:  # pragma: no cover - Python 3.10: the tomli backport (a dependency there)
     import tomli as tomllib
 
 #: the shipped default configuration
-DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "data" / "sweep_default.toml"
+DEFAULT_CONFIG_PATH = package_file("data", "sweep_default.toml")
 #: redraws allowed for one truncated-normal value or one inertia triple before giving up
 MAX_REDRAWS = 10_000
 #: the smallest acceptance rate (truncation, triangle inequality) a configuration may have
