@@ -41,11 +41,13 @@ RUN_LABELS = ("adaptive", "acceleration_based", "non_adaptive")
 
 
 def planned_parameters(a_true: np.ndarray, true_base_ratio: float = 0.8) -> np.ndarray:
-    """§IV planned model from the true parameters: target parameters zero; base mass and
-    inertia (about its centre of mass) the true ones divided by ``true_base_ratio`` (the
-    real base is "0.8 times smaller" than the planned one), centre of mass at the base's
-    geometric centre (its link origin). For the paper's chaser (true base 134.4 kg) that is
-    Table III: 168 kg, diag(21.6, 24.0, 26.4) kg m^2."""
+    """The §IV planned model (the controller's initial estimate) from the true parameters.
+
+    Target parameters zero; base mass and inertia (about its centre of mass) the true ones
+    divided by ``true_base_ratio`` (the real base is "0.8 times smaller" than the planned one),
+    centre of mass at the base's geometric centre (its link origin). For the paper's chaser
+    (true base 134.4 kg) that is Table III: 168 kg, diag(21.6, 24.0, 26.4) kg m^2.
+    """
     if not (np.isfinite(true_base_ratio) and true_base_ratio > 0):
         raise ConfigError(f"true_base_ratio must be a positive number, got {true_base_ratio}")
     m, _, Ic = dynamic_to_physical(a_true[:10])
@@ -90,7 +92,7 @@ class Scenario:
     a_true: np.ndarray
     a_nominal: np.ndarray
     gains: Gains
-    circle: dict[str, float]
+    circle: dict[str, Any]
     duration: float = 20.0
     dt: float = 1e-3
     mode: str = "continuous"
@@ -108,8 +110,11 @@ class Scenario:
     regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
-        """Check every field where it enters (a scenario made or changed with bad values is
-        refused with a :class:`ConfigError` naming the field)."""
+        """Check every field where it enters.
+
+        A scenario made or changed with bad values is refused with a :class:`ConfigError`
+        naming the field.
+        """
         check_type(self.name, str, "scenario name")
         check_type(self.robot, FreeFloatingRobot, "robot")
         check_type(self.gains, Gains, "gains")
@@ -154,7 +159,7 @@ class Scenario:
         if self.regressor is None:
             object.__setattr__(self, "regressor", Regressor(self.robot))
 
-    def replace(self, **changes: object) -> Scenario:
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (``dataclasses.replace``; checked as a new one)."""
         unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
         if unknown:
@@ -207,9 +212,11 @@ class Scenario:
     def make_controller(
         self, label: str, control_rate: float | None = None
     ) -> AdaptiveController | AccelerationBasedController:
-        """The controller of a comparison's run ``label`` (:data:`RUN_LABELS`): the paper's
-        adaptive one, its non-adaptive baseline, or the acceleration-based rival (sampled
-        mode: it needs the control rate [Hz], default the scenario's)."""
+        """The controller of a comparison's run ``label`` (:data:`RUN_LABELS`).
+
+        The paper's adaptive one, its non-adaptive baseline, or the acceleration-based
+        rival (sampled mode: it needs the control rate [Hz], default the scenario's).
+        """
         if label == "adaptive":
             return self.controller(adapt=True)
         if label == "non_adaptive":
@@ -250,6 +257,7 @@ class Scenario:
 
     @property
     def param_names(self) -> tuple[str, ...]:
+        """Names of the parameters of ``a_true`` and ``a_nominal`` (base, then target)."""
         return PARAM_NAMES
 
 
@@ -265,8 +273,10 @@ def _section_iv(
     nullspace_gain: float,
     centering_gain: float,
 ) -> Scenario:
-    """The experiment of §IV on the shipped chaser, with the choices the paper leaves open
-    (documented on :func:`paper_scenario`) and the given gains and steps."""
+    """The experiment of §IV on the shipped chaser, with the given gains and steps.
+
+    The choices the paper leaves open are documented on :func:`paper_scenario`.
+    """
     robot = paper.load_paper_chaser() if robot is None else robot
     if isinstance(gains, str):
         if gains not in GAIN_SETS:
@@ -309,7 +319,9 @@ def paper_scenario(
     robot: FreeFloatingRobot | None = None,
     seed: int | None = None,
 ) -> Scenario:
-    """§IV of the paper with every number as printed: the gains of :meth:`Gains.paper`
+    """§IV of the paper with every number as printed.
+
+    The gains of :meth:`Gains.paper`
     (K_v = diag(20, 20, 20, 3000, 3000, 3000), Λ = 0.3 I, Λ_q = 0.2 I, Γ⁻¹), the real and
     planned parameters of §IV and Tables III-VI, the controller of eqs. (9)-(14) without
     additions (no null-space term), inside the integrator; the step is 0.1 ms, which the
@@ -343,10 +355,12 @@ def practical_scenario(
     robot: FreeFloatingRobot | None = None,
     seed: int | None = None,
 ) -> Scenario:
-    """§IV as :func:`paper_scenario`, with gains a 1 kHz controller can realise
-    (:meth:`Gains.practical`: K_v's orientation entries 20 instead of 3000 1/s, Λ and Λ_q ten
+    """§IV as :func:`paper_scenario`, with gains a 1 kHz controller can realise.
+
+    :meth:`Gains.practical` (K_v's orientation entries 20 instead of 3000 1/s, Λ and Λ_q ten
     times the paper's, Γ⁻¹ as printed), a 1 ms step, and the null-space term that steers
-    the redundant joint towards mid-range (K_n = 2 1/s, K_c = 0.5 rad²/s)."""
+    the redundant joint towards mid-range (K_n = 2 1/s, K_c = 0.5 rad²/s).
+    """
     return _section_iv(
         "practical", "practical", duration=duration, dt=dt, mode=mode,
         control_rate=control_rate, robot=robot, nullspace_gain=2.0, centering_gain=0.5,
@@ -354,8 +368,7 @@ def practical_scenario(
 
 
 def practical_fast_adaptation_scenario(**options: Any) -> Scenario:
-    """:func:`practical_scenario` with Γ⁻¹ ten times the paper's: the same experiment with
-    faster adaptation."""
+    """:func:`practical_scenario` with Γ⁻¹ ten times the paper's (faster adaptation)."""
     sc = practical_scenario(**options)
     g = sc.gains
     fast = Gains(
@@ -365,19 +378,23 @@ def practical_fast_adaptation_scenario(**options: Any) -> Scenario:
 
 
 def practical_sampled_scenario(**options: Any) -> Scenario:
-    """:func:`practical_scenario` with the controller sampled at 1 kHz and its torque held
-    between samples, as on a robot (and about three times faster to simulate)."""
+    """:func:`practical_scenario` with the controller sampled at 1 kHz.
+
+    Its torque is held between samples, as on a robot.
+    """
     options.setdefault("mode", "sampled")
     options.setdefault("control_rate", 1000.0)
     return practical_scenario(**options).replace(name="practical-sampled")
 
 
 def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
-    """:func:`practical_scenario` with a random true target drawn from ``seed``: mass
-    uniform in [70, 210] kg, principal inertias the paper's scaled by mass/140 and by a
+    """:func:`practical_scenario` with a random true target drawn from ``seed``.
+
+    Mass uniform in [70, 210] kg, principal inertias the paper's scaled by mass/140 and by a
     factor uniform in [0.8, 1.2] each (redrawn until the triangle inequality holds),
     centre-of-mass deviation uniform in [-0.1, 0.1] m per axis. The planned model is the
-    paper's (target zero, base of Table III)."""
+    paper's (target zero, base of Table III).
+    """
     rng = np.random.default_rng(0 if seed is None else seed)
     sc = practical_scenario(**options)
     mass = rng.uniform(70.0, 210.0)
@@ -392,12 +409,14 @@ def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
 
 
 def paper_noisy_scenario(**options: Any) -> Scenario:
-    """The paper's claim on a robot's sensing and actuation: :func:`practical_scenario`
-    sampled at 1 kHz (the printed orientation gain of 3000 1/s cannot be realised at that
-    rate) with the servicer's sensors (:meth:`SensorNoise.servicer`: noise, gyro bias drift,
-    18-bit encoders, one period of latency), joint torques saturating at the URDF effort
-    limits, and three runs: the paper's adaptive controller, the acceleration-based rival
-    and the non-adaptive baseline."""
+    """The paper's claim on a robot's sensing and actuation.
+
+    :func:`practical_scenario` sampled at 1 kHz (the printed orientation gain of 3000 1/s cannot
+    be realised at that rate) with the servicer's sensors (:meth:`SensorNoise.servicer`: noise,
+    gyro bias drift, 18-bit encoders, one period of latency), joint torques saturating at the
+    URDF effort limits, and three runs: the paper's adaptive controller, the acceleration-based
+    rival and the non-adaptive baseline.
+    """
     options.setdefault("mode", "sampled")
     options.setdefault("control_rate", 1000.0)
     return practical_scenario(**options).replace(
@@ -408,16 +427,32 @@ def paper_noisy_scenario(**options: Any) -> Scenario:
     )
 
 
-#: the excitation of ``paper-excited``: 3 cm of radius at 0.1 Hz, 0.05 rad about each axis of
-#: the end-effector at 0.11, 0.17 and 0.23 Hz (incommensurate, so that the directions mix)
-PAPER_EXCITATION = Excitation(0.03, 0.1, (0.05, 0.05, 0.05), (0.11, 0.17, 0.23), ramp=2.0)
+#: the excitation of ``paper-excited``: 2 cm of radius at 0.1 Hz, 0.03, 0.03 and 0.06 rad about
+#: the end-effector's x, y and z axes at 0.11, 0.17 and 0.23 Hz (incommensurate, so that the
+#: directions mix); larger amplitudes brought the target within 2 cm of the base
+PAPER_EXCITATION = Excitation(0.02, 0.1, (0.03, 0.03, 0.06), (0.11, 0.17, 0.23), ramp=2.0)
+#: adaptation gain of ``paper-excited``, times the paper's Γ⁻¹
+EXCITED_GAMMA_SCALE = 30.0
 
 
 def paper_excited_scenario(**options: Any) -> Scenario:
-    """:func:`paper_scenario` (every printed number) with :data:`PAPER_EXCITATION`
-    superposed on the circle (persistent excitation, §IV's closing remark)."""
-    sc = paper_scenario(**options)
-    return sc.replace(name="paper-excited", circle={**sc.circle, "excitation": PAPER_EXCITATION})
+    """Persistent excitation (§IV's closing remark).
+
+    :func:`practical_scenario` with
+    :data:`PAPER_EXCITATION` superposed on the circle and Γ⁻¹ thirty times the paper's.
+
+    With Γ⁻¹ as printed the estimates move a few kilograms in a revolution whatever the
+    excitation; thirty times faster, they move towards the truth within it (docs/studies.md
+    gives the distances; 100 times overshot by 20 % on the target mass and 95 % on the
+    base's). The excited circle runs on the Python backend.
+    """
+    sc = practical_scenario(**options)
+    g = sc.gains
+    gains = Gains(g.K_v, g.Lambda, g.Lambda_q, EXCITED_GAMMA_SCALE * g.Gamma_inv,
+                  name="practical-excited", n=g.n)  # fmt: skip
+    return sc.replace(
+        name="paper-excited", gains=gains, circle={**sc.circle, "excitation": PAPER_EXCITATION}
+    )
 
 
 #: registry of named scenarios: name -> factory(**options) -> Scenario

@@ -248,7 +248,7 @@ def _overlapping_scenario():
 def test_an_interpenetrating_run_is_reported_in_the_summary_and_the_log(tmp_path: Path) -> None:
     import json
 
-    from ffadapt.experiment import run_comparison
+    from ffadapt.comparison import run_comparison
 
     lines: list[str] = []
     run_comparison(_overlapping_scenario(), tmp_path / "o", duration=0.02, log=lines.append)
@@ -267,7 +267,7 @@ def test_an_interpenetrating_run_is_reported_in_the_summary_and_the_log(tmp_path
 def test_a_clear_run_logs_no_overlap_and_reports_its_clearance(tmp_path: Path) -> None:
     import json
 
-    from ffadapt.experiment import run_comparison
+    from ffadapt.comparison import run_comparison
     from ffadapt.scenarios import practical_scenario
 
     lines: list[str] = []

@@ -81,7 +81,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..experiment import run_comparison
+    from ..comparison import run_comparison
     from ..scenarios import get_scenario
 
     if args.backend == "compiled":

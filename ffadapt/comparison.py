@@ -1,13 +1,16 @@
-"""The paper's experiment: adaptive against non-adaptive from the same start (and, where a
-scenario asks for it, the acceleration-based rival), written as a run directory
-(``robot.urdf``, one run file per controller in ``adaptive/``, ``non_adaptive/``, ...,
-``summary.json`` and Figs. 4-6)."""
+"""The paper's experiment: the controllers of a scenario compared from the same start.
+
+Adaptive against non-adaptive (and, where a scenario asks for it, the acceleration-based
+rival), written as a run directory: ``robot.urdf``, one run file per controller in
+``adaptive/``, ``non_adaptive/``, ..., ``summary.json`` and Figs. 4-6.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +31,13 @@ from .validation import finite_or_null
 
 
 def prepare_output(out: str | Path, force: bool) -> Path:
-    """Create ``out`` (refusing an existing non-empty one unless ``force``) and check that
-    it is writable; returns it. Raises :class:`ConfigError` naming the path."""
+    """Create ``out`` and check that it is writable; returns it.
+
+    An existing non-empty directory is refused unless ``force``.
+
+    Raises:
+        ConfigError: naming the path.
+    """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"output path {out} exists and is not a directory")
@@ -55,10 +63,10 @@ def run_comparison(
     fmt: str = "png",
     force: bool = False,
     progress: bool = False,
-    log: Any = None,
+    log: Callable[[str], None] | None = None,
     **settings: Any,
 ) -> dict[str, SimulationResult]:
-    """Simulate the scenario with and/or without adaptation and write the run directory.
+    """Simulate the scenario's controllers and write the run directory.
 
     Args:
         scenario: the scenario.
@@ -66,6 +74,9 @@ def run_comparison(
         adapt: ``"both"`` (every run of ``scenario.runs``), ``"on"`` (the adaptive run
             only) or ``"off"`` (the non-adaptive one only).
         fmt: figure format (png, pdf, svg).
+        force: write into an existing non-empty ``out``.
+        progress: show a progress bar per run (on stderr).
+        log: ``log(line)`` for progress lines and warnings, or None.
         settings: passed to :func:`ffadapt.simulation.simulate` (duration, dt, mode, ...).
 
     Everything simulated is written even if a run diverges; then
@@ -180,9 +191,11 @@ def run_comparison(
 
 
 def overlap_warning(label: str, closest: Any, clearance: np.ndarray) -> str:
-    """One log line when a run's bodies interpenetrate (clearance < 0): the pair and time of
-    the deepest overlap and the share of rows that overlap; "" otherwise. ``closest`` is the
-    run metadata's ``min_clearance``, ``clearance`` the run file's (N,) key."""
+    """One log line when a run's bodies interpenetrate (clearance < 0), else "".
+
+    It names the pair and time of the deepest overlap and the share of rows that overlap.
+    ``closest`` is the run metadata's ``min_clearance``, ``clearance`` the run file's (N,) key.
+    """
     if not closest or closest.get("distance_m") is None or closest["distance_m"] >= 0.0:
         return ""
     a, b = closest["pair"]
@@ -195,8 +208,10 @@ def overlap_warning(label: str, closest: Any, clearance: np.ndarray) -> str:
 
 
 def _scaled_errors(r: SimulationResult) -> dict[str, float] | None:
-    """Per parameter, the final estimate's error in units of its scale
-    (:func:`ffadapt.excitation.scaled_parameter_errors`); None without estimates."""
+    """Per parameter, the final estimate's error in units of its scale.
+
+    See :func:`ffadapt.excitation.scaled_parameter_errors`; None without estimates.
+    """
     from .excitation import scaled_parameter_errors
 
     run = r.run
@@ -207,8 +222,11 @@ def _scaled_errors(r: SimulationResult) -> dict[str, float] | None:
 
 
 def _clearance_summary(closest: Any) -> dict[str, Any]:
-    """summary.json fields of a run's closest approach: ``min_clearance_m`` [m] (negative:
-    the deepest overlap), its pair of links and time [s]; null when undefined."""
+    """The summary.json fields of a run's closest approach.
+
+    ``min_clearance_m`` [m] (negative: the deepest overlap), its pair of links and time [s];
+    null when undefined.
+    """
     closest = closest or {}
     return {
         "min_clearance_m": closest.get("distance_m"),
