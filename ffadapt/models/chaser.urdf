@@ -48,7 +48,7 @@
   <material name="gold"><color rgba="0.85 0.68 0.25 1.0"/></material>
   <material name="arm"><color rgba="0.80 0.80 0.82 1.0"/></material>
   <material name="joint"><color rgba="0.25 0.25 0.28 1.0"/></material>
-  <material name="target"><color rgba="0.70 0.25 0.20 1.0"/></material>
+  <material name="target"><color rgba="0.55 0.62 0.72 1.0"/></material>  <!-- grey-blue: red is the replay's mark of interpenetrating bodies -->
 
   <!-- ===================== base satellite ===================== -->
   <link name="base">
