@@ -45,7 +45,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -295,7 +295,8 @@ def _realtime_factor(sc: Any, settings: Settings, **options: Any) -> float:
     rtfs = []
     for _ in range(max(1, settings.sim_repeat)):
         r = simulate(sc, duration=settings.sim_duration, **options)
-        simulated = r.steps * float(r.metadata["dt"])
+        dt = cast(float, r.metadata["dt"])  # simulate() records the step it ran with
+        simulated = r.steps * float(dt)
         rtfs.append(simulated / r.wall_time if r.wall_time > 0 else math.inf)
     return float(np.median(rtfs))
 
@@ -321,7 +322,7 @@ def machine_info() -> dict[str, object]:
     }
 
 
-def _fit_exponent(ns: Sequence[int], costs: Sequence[float]) -> float:
+def _fit_exponent(ns: Sequence[float], costs: Sequence[float]) -> float:
     if len(ns) < 2:
         return math.nan
     return float(np.polyfit(np.log(ns), np.log(costs), 1)[0])

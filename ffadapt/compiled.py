@@ -21,17 +21,22 @@ other controller or trajectory runs on the Python backend.
 from __future__ import annotations
 
 import weakref
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pinocchio as pin
 
 from .controllers.adaptive import AdaptiveController
+from .controllers.base import Controller, Reference
 from .exceptions import BackendUnavailable, ConfigError, ModelError
 from .model import FreeFloatingRobot
 from .regressor import Regressor
 from .trajectory import InclinedCircle
 from .urdf import to_xml
+
+if TYPE_CHECKING:  # ffadapt.simulation imports this module (at run time, inside functions)
+    from .simulation import SimulationResult
 
 try:  # built by pip install unless FFADAPT_BUILD_CORE=0
     from . import _core  # type: ignore[attr-defined]
@@ -231,8 +236,8 @@ class CompiledSimulator:
         self,
         robot: FreeFloatingRobot,
         plant_model: pin.Model,
-        controller: AdaptiveController,
-        trajectory: InclinedCircle,
+        controller: Controller,
+        trajectory: Callable[[float], Reference],
         *,
         dt: float,
         mode: str = "continuous",
@@ -246,20 +251,23 @@ class CompiledSimulator:
         core()
         if not supports(controller, trajectory):
             resolve_backend("compiled", controller, trajectory)  # raises, naming them
+        # supports() has checked the exact types: an AdaptiveController on an InclinedCircle
+        adaptive = cast(AdaptiveController, controller)
+        circle = cast(InclinedCircle, trajectory)
         self.substeps = check_settings(dt, mode, control_rate)
         self.robot = robot
-        self.controller = controller
-        self.trajectory = trajectory
+        self.controller = adaptive
+        self.trajectory = circle
         self.dt = float(dt)
         self.mode = mode
         self.control_rate = control_rate
         self.record_every = record_every(record_dt, self.dt * self.substeps)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
-        Gamma = None if self.a_true is None else np.asarray(controller.gains.Gamma)
+        Gamma = None if self.a_true is None else np.asarray(adaptive.gains.Gamma)
         lo, hi = robot.limits.lower, robot.limits.upper
         self._sim = core().Simulator(
-            make_plant(robot, plant_model), make_controller(controller),
-            make_trajectory(trajectory), self.dt, mode, self.substeps, self.record_every,
+            make_plant(robot, plant_model), make_controller(adaptive),
+            make_trajectory(circle), self.dt, mode, self.substeps, self.record_every,
             bool(check_limits), Gamma, self.a_true, np.asarray(lo, dtype=float),
             np.asarray(hi, dtype=float), list(robot.inverted_joint_names),
         )  # fmt: skip
@@ -272,7 +280,7 @@ class CompiledSimulator:
         *,
         progress: bool = False,
         raise_on_divergence: bool = False,
-    ) -> Any:
+    ) -> SimulationResult:
         """As :meth:`ffadapt.simulation.Simulator.run`."""
         from .controllers.base import Measurement
         from .exceptions import SimulationDiverged

@@ -18,6 +18,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import overload
 
 import numpy as np
 import pinocchio as pin
@@ -129,10 +130,10 @@ class FreeFloatingRobot:
             (self.base_model, self.joint_names),
             (self.inverted_model, self.inverted_joint_names),
         ):
-            names = list(model.names)[2:]
-            if names != order or model.nv != 6 + self.n or model.nq != 7 + self.n:
+            joint_order = list(model.names)[2:]
+            if joint_order != order or model.nv != 6 + self.n or model.nq != 7 + self.n:
                 raise ModelError(
-                    f"{source}: unexpected Pinocchio joint order {names}, expected {order}"
+                    f"{source}: unexpected Pinocchio joint order {joint_order}, expected {order}"
                 )
         self.tip_joint = self.n + 1  # Pinocchio joint id of the body that holds the base link
         lim = [j.limit for j in movable]
@@ -168,9 +169,17 @@ class FreeFloatingRobot:
         return cls(urdf, ee_link, base_link=base_link, target_link=target_link, source=str(path))
 
     @classmethod
-    def from_string(cls, xml: str, ee_link: str, **kwargs: str | None) -> FreeFloatingRobot:
+    def from_string(
+        cls,
+        xml: str,
+        ee_link: str,
+        *,
+        base_link: str | None = None,
+        target_link: str | None = None,
+    ) -> FreeFloatingRobot:
         """Load a URDF from an XML string (see :meth:`from_urdf`)."""
-        return cls(U.read_urdf(xml, is_string=True), ee_link, source="<string>", **kwargs)  # type: ignore[arg-type]
+        urdf = U.read_urdf(xml, is_string=True)
+        return cls(urdf, ee_link, base_link=base_link, target_link=target_link, source="<string>")
 
     def urdf_xml(self) -> str:
         """The base-rooted URDF (as used, with stand-in limits filled in) as XML."""
@@ -219,6 +228,12 @@ class FreeFloatingRobot:
         """Base-rooted configuration from base pose (x y z qx qy qz qw) and φ (URDF order)."""
         return np.concatenate([_check_pose(base_pose, "base_pose"), self._check_n(phi, "phi")])
 
+    @overload
+    def to_inverted(self, q_base: np.ndarray, v_base: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def to_inverted(
+        self, q_base: np.ndarray, v_base: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]: ...
     def to_inverted(
         self, q_base: np.ndarray, v_base: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -246,6 +261,10 @@ class FreeFloatingRobot:
         v_ee = pin.getFrameVelocity(m, d, self._fid_ee_b, pin.LOCAL).vector
         return q_inv, np.concatenate([v_ee, self.phi_to_inverted(v[6:])])
 
+    @overload
+    def to_base(self, q_inv: np.ndarray, v_inv: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def to_base(self, q_inv: np.ndarray, v_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
     def to_base(
         self, q_inv: np.ndarray, v_inv: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray | None]:

@@ -28,7 +28,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -243,11 +243,11 @@ class Simulator:
             )
         if actuators is not None and actuators.sampled_only and mode != "sampled":
             raise ConfigError("actuator torque noise and lag need sampled mode")
-        self.sensors = (
-            None
-            if sensors is None
-            else SensorModel(robot, sensors, 1.0 / float(control_rate), sensor_seed)  # type: ignore[arg-type]
-        )
+        self.sensors: SensorModel | None = None
+        if sensors is not None:
+            # sampled mode, whose positive control rate check_settings has made sure of
+            rate = cast(float, control_rate)
+            self.sensors = SensorModel(robot, sensors, 1.0 / float(rate), sensor_seed)
         self.actuators = None if actuators is None else Actuators(actuators, robot.limits.effort)
         self.robot = robot
         self.plant = plant_model
@@ -371,7 +371,7 @@ class Simulator:
         t_end = t + h if t_end is None else t_end
         continuous = held is None
         act = self.actuators
-        if continuous:
+        if held is None:  # continuous
             out = first if first is not None else self._control(t, q, v, xc)[0]
             z0 = np.concatenate((np.zeros(nv), v, xc))
             tau[6:] = self.robot.phi_to_inverted(out.tau if act is None else act.saturate(out.tau))
@@ -808,6 +808,7 @@ def simulate(
     )
     if extra_metadata:
         metadata.update(extra_metadata)
+    # metadata is the one non-array entry of SimulationResult.arrays (its docstring says so)
     arrays["metadata"] = metadata  # type: ignore[assignment]
     result.run = Run.from_mapping(arrays, source=f"<{scenario.name} run>")
     result.metadata = metadata
