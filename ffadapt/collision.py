@@ -62,6 +62,7 @@ class Clearance:
     """
 
     def __init__(self, robot: FreeFloatingRobot) -> None:
+        """Load the shapes, add a pair for every two non-neighbouring bodies, allocate Data."""
         self.robot = robot
         model = robot.base_model
         self.geometry_model = _build_geometry(robot)
@@ -213,7 +214,9 @@ def run_clearance(
 
     Args:
         robot: the robot that was simulated.
-        t: (N,) time [s]; base_pose: (N, 7); phi: (N, n), as in a run file.
+        t: (N,) time [s], as in a run file.
+        base_pose: (N, 7) base poses (x y z qx qy qz qw), as in a run file.
+        phi: (N, n) joint positions, URDF order and sign [rad], as in a run file.
 
     Returns:
         ``(clearance, closest)``: (N,) smallest signed distance per row [m] (the run-file

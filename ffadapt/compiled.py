@@ -246,6 +246,7 @@ class CompiledSimulator:
         a_true: np.ndarray | None = None,
         check_limits: bool = True,
     ) -> None:
+        """Check the core, the closed loop and the settings; build the core's simulator."""
         from .simulation import check_settings, record_every
 
         core()

@@ -66,6 +66,14 @@ class FreeFloatingRobot:
     Build with :meth:`from_urdf`. Both Pinocchio models are public (``base_model``,
     ``inverted_model``) and so is the re-rooted URDF (``inverted_urdf``).
 
+    Args:
+        urdf: the parsed URDF (base-rooted); joints without position limits get stand-in
+            limits in place, with an :class:`~ffadapt.urdf.UnlimitedJointWarning`.
+        ee_link: the end-effector link (the root of the inverted chain).
+        base_link: the base link (default: the URDF's root link).
+        target_link: the grasped target's link, or ``None``.
+        source: where the URDF came from (file name or ``"<string>"``), for messages.
+
     Attributes:
         n: number of arm joints.
         joint_names: arm joints in URDF order (base to end-effector).
@@ -74,6 +82,11 @@ class FreeFloatingRobot:
         base_link, ee_link, target_link: link names (``target_link`` may be ``None``).
         limits: :class:`JointLimits` in URDF order and sign.
         unlimited_joints: joints that had no position limit in the file.
+
+    Raises:
+        URDFError: not a URDF, bad link names, invalid structure or inertia, no serial path,
+            or a model Pinocchio cannot build.
+        ModelError: the tree is not a serial arm, or Pinocchio orders the joints otherwise.
     """
 
     def __init__(
@@ -85,6 +98,7 @@ class FreeFloatingRobot:
         target_link: str | None = None,
         source: str = "<urdf>",
     ) -> None:
+        """Validate the URDF, re-root it at the end-effector, build both models and their Data."""
         self.source = source
         if not isinstance(urdf, yourdfpy.URDF):
             raise URDFError(source, f"expected a yourdfpy.URDF, got {type(urdf).__name__}")

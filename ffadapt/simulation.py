@@ -227,6 +227,7 @@ class Simulator:
         sensor_seed: int = 0,
         actuators: ActuatorModel | None = None,
     ) -> None:
+        """Check the arguments and settings; allocate the plant's Data and the torque buffer."""
         self.substeps = check_settings(dt, mode, control_rate)
         check_type(robot, FreeFloatingRobot, "robot")
         check_type(plant_model, pin.Model, "plant_model")

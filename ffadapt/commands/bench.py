@@ -14,6 +14,7 @@ from ..validation import finite_or_null
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bench`` subparser to ``sub``, with :func:`run` as its ``func``."""
     p = sub.add_parser(
         "bench",
         help="time the controller and the closed loop against the bare Pinocchio calls",
@@ -53,6 +54,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the benchmark and print its table (and the ``--json`` file); returns the exit code 0.
+
+    Progress goes to stderr. A bad ``--repeat`` or a ``--json`` path that is someone else's
+    file is refused before anything is measured.
+    """
     from ..bench import Settings, format_table, run_benchmark
 
     if args.repeat is not None and args.repeat < 1:

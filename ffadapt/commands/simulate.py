@@ -9,6 +9,7 @@ from ..scenarios import SCENARIOS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` subparser to ``sub``, with :func:`run` as its ``func``."""
     p = sub.add_parser(
         "simulate",
         help="simulate a scenario with and without adaptation; write run files and Figs. 4-6",
@@ -81,6 +82,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Simulate the scenario's runs and write the run directory; returns the exit code 0.
+
+    With ``--backend compiled`` a missing core is reported before any work. Unless
+    ``--quiet``, log lines go to stderr and, at the end, what was written and each run's
+    position and orientation errors to stdout.
+    """
     from ..experiment import run_comparison
     from ..scenarios import get_scenario
 

@@ -15,6 +15,7 @@ from .. import sweep
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``sweep`` subparser to ``sub``, with :func:`run` as its ``func``."""
     p = sub.add_parser(
         "sweep",
         help="Monte Carlo sweep over targets and base errors, with and without adaptation",
@@ -77,6 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run (or resume) the sweep in ``--out`` and print its summary; returns the exit code 0."""
     config = sweep.load_config(
         args.config, seed=args.seed, duration=args.duration, backend=args.backend
     )

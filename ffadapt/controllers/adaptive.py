@@ -107,6 +107,7 @@ class AdaptiveController(Controller):
         centering_gain: float = 0.0,
         regressor: Regressor | None = None,
     ) -> None:
+        """Check the arguments and gain shapes; precompute the joint-centring middle and weight."""
         check_type(robot, FreeFloatingRobot, "robot")
         check_type(gains, Gains, "gains")
         if reading not in READINGS:
@@ -147,9 +148,11 @@ class AdaptiveController(Controller):
 
     # ------------------------------------------------------------------ interface
     def state_size(self) -> int:
+        """Size of the state: p (``a_hat``), plus n (``phidot_r``) in the exact reading."""
         return self.p + (self.n if self.reading == "exact" else 0)
 
     def parameter_estimate(self, state: np.ndarray) -> np.ndarray:
+        """(p,) the estimate ``a_hat``, the first ``p`` entries of ``state``."""
         return state[: self.p]
 
     def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
@@ -166,6 +169,18 @@ class AdaptiveController(Controller):
     def compute(
         self, measurement: Measurement, reference: Reference, state: np.ndarray
     ) -> ControlOutput:
+        """Torque (12) and the state's rate: that of ``a_hat`` (13), then ``phiddot_r`` (11a).
+
+        ``phiddot_r`` is part of the rate in the exact reading only; the rate of ``a_hat`` is
+        zero when ``adapt`` is False. The output's ``tau`` is in URDF order and sign [N m],
+        ``reference_velocity`` is ``v_r = [eta; phidot_r]`` (LOCAL) and ``a_hat`` the estimate
+        the torque used.
+
+        Raises:
+            StateError: a measurement, reference or state of the wrong shape, non-finite, or
+                with a quaternion that is not of unit norm.
+            SingularityError: ``H_em_hat`` is rank deficient and ``dls_damping`` is 0.
+        """
         p = self.p
         q, v = self._measured(measurement)
         state = _check(state, self.state_size(), "state")
