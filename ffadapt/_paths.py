@@ -1,6 +1,9 @@
-"""Locations of the files that ship inside the ffadapt package (``ffadapt/models``,
-``ffadapt/data``), found with :mod:`importlib.resources` so that they are there whether
-ffadapt runs from a checkout, an editable install or a wheel."""
+"""Locations of the files that ship inside the ffadapt package.
+
+The files are those in ``ffadapt/models`` and ``ffadapt/data``, found with
+:mod:`importlib.resources` so that they are there whether ffadapt runs from a checkout, an
+editable install or a wheel.
+"""
 
 from __future__ import annotations
 

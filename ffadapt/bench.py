@@ -199,8 +199,10 @@ class Case:
         return out
 
     def _step(self, xc: np.ndarray, mode: str) -> Callable[[], object]:
-        """One loop iteration of :class:`Simulator` (controller at t, RK4 step to t + dt)
-        from a fixed state, the time advancing by dt per call."""
+        """One loop iteration of :class:`Simulator` (controller at t, RK4 step to t + dt).
+
+        Each call starts from the same fixed state, the time advancing by dt per call.
+        """
         dt = 1e-3  # [s]
         sim = Simulator(self.robot, self.plant, self.controller, self.trajectory, dt=dt,
                         mode=mode, control_rate=1000.0 if mode == "sampled" else None)  # fmt: skip
@@ -341,7 +343,8 @@ def run_benchmark(
     Python figures whenever they were measured.
 
     BLAS is limited to one thread throughout, as :meth:`Simulator.run` does (its threads
-    only cost time on arrays this small)."""
+    only cost time on arrays this small).
+    """
     from . import compiled
     from .exceptions import ConfigError
 
@@ -426,8 +429,11 @@ def _measure(
 
 
 def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[[int], float]]:
-    """The timers of the compiled backend: ``timer(calls)`` runs ``calls`` calls in a C++
-    loop and returns the time of one [s] (no Python call is timed)."""
+    """The timers of the compiled backend, one per item of :meth:`Case.items`.
+
+    ``timer(calls)`` runs ``calls`` calls in a C++ loop and returns the time of one [s] (no
+    Python call is timed).
+    """
     from .compiled import CompiledSimulator, make_controller, make_plant, make_regressor
 
     q, v, t = case.q, case.v, case.t
@@ -504,8 +510,10 @@ def _run_benchmark(
 
 
 def format_table(r: dict[str, Any]) -> str:
-    """The results as a plain-text table (what ``ffadapt bench`` prints): one column per
-    backend measured."""
+    """The results as a plain-text table (what ``ffadapt bench`` prints).
+
+    The table has one column per backend measured.
+    """
     columns = [r] + ([r["python"]] if "python" in r else [])
     names = [c["backend"] for c in columns]
 

@@ -94,10 +94,12 @@ class Clearance:
         return np.array([r.min_distance for r in self.geometry_data.distanceResults])
 
     def at(self, q_base: np.ndarray) -> tuple[float, Pair | None]:
-        """Smallest signed distance [m] and its pair of links at the base-rooted
-        configuration ``q_base`` (7+n: base pose x y z qx qy qz qw, φ in URDF order).
+        """Smallest signed distance [m] and its pair of links at the configuration ``q_base``.
+
+        ``q_base`` is base-rooted (7+n: base pose x y z qx qy qz qw, φ in URDF order).
         Negative: minus the penetration depth of that pair. ``(nan, None)`` if there is no
-        pair to measure."""
+        pair to measure.
+        """
         if not self.pairs:
             return float("nan"), None
         k = self._compute(q_base)
@@ -136,8 +138,11 @@ class Clearance:
         return out, pairs
 
     def below(self, q_base: np.ndarray, threshold: float = 0.0) -> list[tuple[str, str, float]]:
-        """Every measured pair closer than ``threshold`` [m] at ``q_base`` (default: the
-        overlapping ones), as ``(link_a, link_b, distance)``, closest first."""
+        """Every measured pair closer than ``threshold`` [m] at ``q_base``, closest first.
+
+        The default threshold gives the overlapping ones; each pair comes as
+        ``(link_a, link_b, distance)``.
+        """
         if not self.pairs:
             return []
         d = self.distances(q_base)
@@ -156,8 +161,10 @@ class Clearance:
 
 
 def _build_geometry(robot: FreeFloatingRobot) -> pin.GeometryModel:
-    """The collision ``GeometryModel`` of the base-rooted URDF; mesh paths are resolved
-    relative to the URDF's folder when it came from a file."""
+    """The collision ``GeometryModel`` of the base-rooted URDF.
+
+    Mesh paths are resolved relative to the URDF's folder when it came from a file.
+    """
     source = Path(robot.source)
     dirs = [str(source.resolve().parent)] if source.is_file() else []
     try:

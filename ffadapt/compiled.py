@@ -81,9 +81,11 @@ def core() -> Any:
 def unsupported(
     controller: object, trajectory: object, sensors: object = None, actuators: object = None
 ) -> str:
-    """Why the compiled core cannot run this closed loop ("" if it can): it runs
-    :class:`AdaptiveController` on a plain :class:`InclinedCircle` with exact measurements
-    and the commanded torques applied as they are."""
+    """Why the compiled core cannot run this closed loop ("" if it can).
+
+    The core runs :class:`AdaptiveController` on a plain :class:`InclinedCircle` with exact
+    measurements and the commanded torques applied as they are.
+    """
     if type(controller) is not AdaptiveController or type(trajectory) is not InclinedCircle:
         return (
             f"runs AdaptiveController on an InclinedCircle, not {type(controller).__name__} "
@@ -145,8 +147,11 @@ def inverted_xml(robot: FreeFloatingRobot) -> str:
 
 
 def raw_inertias(model: pin.Model) -> np.ndarray:
-    """(njoints, 10) body inertias as Pinocchio holds them: mass, lever (3), rotational
-    inertia about the centre of mass (xx, xy, yy, xz, yz, zz)."""
+    """(njoints, 10) body inertias as Pinocchio holds them.
+
+    Each row is the mass [kg], the lever (3) [m] and the rotational inertia about the centre
+    of mass (xx, xy, yy, xz, yz, zz) [kg m^2].
+    """
     out = np.zeros((model.njoints, 10))
     for j, inertia in enumerate(model.inertias):
         I = inertia.inertia
@@ -184,8 +189,10 @@ def make_regressor(reg: Regressor) -> Any:
 
 
 def make_controller(ctrl: AdaptiveController) -> Any:
-    """The core's controller for an :class:`~ffadapt.controllers.AdaptiveController` (its
-    gains and options as validated by the Python class)."""
+    """The core's controller for an :class:`~ffadapt.controllers.AdaptiveController`.
+
+    It gets the gains and options as validated by the Python class.
+    """
     g = ctrl.gains
     return core().AdaptiveController(
         make_regressor(ctrl.regressor),
@@ -219,10 +226,11 @@ def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> Any:
 
 
 class CompiledSimulator:
-    """:class:`ffadapt.simulation.Simulator` on the compiled core: the same arguments, the
-    same settings checks, the same run result (rows, stop categories and messages); a run
-    makes no Python call per step (only a poll every few hundred steps for Ctrl-C and the
-    progress bar).
+    """:class:`ffadapt.simulation.Simulator` on the compiled core.
+
+    The same arguments, the same settings checks, the same run result (rows, stop categories
+    and messages); a run makes no Python call per step (only a poll every few hundred steps
+    for Ctrl-C and the progress bar).
 
     Raises:
         BackendUnavailable: the core is not built.

@@ -97,13 +97,18 @@ class Interrupted(FFAdaptError):
 
 
 class BackendUnavailable(FFAdaptError):
-    """The compiled backend was asked for where it is not built (the message says how to
-    build it)."""
+    """The compiled backend was asked for where it is not built.
+
+    The message says how to build it.
+    """
 
 
 class CoreError(FFAdaptError, RuntimeError):
-    """The compiled core (``ffadapt._core``) failed in a way the Python side did not refuse
-    beforehand; the message is the core's, on one line."""
+    """The compiled core (``ffadapt._core``) failed where the Python side did not refuse.
+
+    The Python side did not refuse the input beforehand; the message is the core's, on one
+    line.
+    """
 
 
 class RunFileError(FFAdaptError):

@@ -35,8 +35,10 @@ def _se3(T: np.ndarray) -> pin.SE3:
 
 
 def _pin_model(xml: str, name: str) -> pin.Model:
-    """Pinocchio's free-flyer model of a URDF string; urdfdom's own messages on stderr are
-    captured and folded into the one-line error."""
+    """Pinocchio's free-flyer model of a URDF string, without gravity.
+
+    urdfdom's own messages on stderr are captured and folded into the one-line error.
+    """
     try:
         with warnings.catch_warnings(), native_stderr() as chatter:
             warnings.simplefilter("ignore")
@@ -334,8 +336,10 @@ class FreeFloatingRobot:
         return check_vector(x, self.n, name)
 
     def summary(self, phi0: np.ndarray | None = None) -> str:
-        """A printable summary: bodies, masses, joints; cond(H), σ_min(J*_e) and the clearance
-        (:mod:`ffadapt.collision`) at ``phi0``."""
+        """A printable summary: bodies, masses, joints; cond(H), σ_min(J*_e), clearance at ``phi0``.
+
+        The clearance is that of :mod:`ffadapt.collision`; ``phi0`` defaults to zeros.
+        """
         from .collision import Clearance
         from .dynamics import compute_dynamics
 

@@ -55,8 +55,11 @@ CIRCLE_START_ANGLE = np.pi + 0.54
 
 
 def load_paper_chaser() -> FreeFloatingRobot:
-    """The paper's chaser with its grasped target, as the real system of §IV: base 0.8 x
-    Table III with Table V's centre-of-mass offset, target Table IV with Table VI's."""
+    """The paper's chaser with its grasped target, as the real system of §IV.
+
+    The base is 0.8 x Table III with Table V's centre-of-mass offset, the target Table IV
+    with Table VI's.
+    """
     return FreeFloatingRobot.from_urdf(
         CHASER_URDF, EE_LINK, base_link=BASE_LINK, target_link=TARGET_LINK
     )

@@ -90,9 +90,11 @@ MAX_RECORDED_ROWS = 2_000_000
 
 
 def check_recording(duration: float, row_spacing: float) -> int:
-    """The number of rows a run of ``duration`` seconds records every ``row_spacing``
-    seconds, refused with a :class:`ConfigError` above :data:`MAX_RECORDED_ROWS` (before
-    anything is allocated or written)."""
+    """The number of rows a run of ``duration`` seconds records every ``row_spacing`` seconds.
+
+    Refused with a :class:`ConfigError` above :data:`MAX_RECORDED_ROWS` (before anything is
+    allocated or written).
+    """
     rows = math.floor(duration / row_spacing + 1e-9) + 1
     if rows > MAX_RECORDED_ROWS:
         raise ConfigError(
@@ -136,8 +138,11 @@ def check_settings(
 
 
 def record_every(record_dt: float | None, base: float) -> int:
-    """Control steps per recorded row for a row spacing ``record_dt`` [s] (None: every one),
-    ``base`` being the control period; :class:`ConfigError` unless it is a whole multiple."""
+    """Control steps per recorded row for a row spacing ``record_dt`` [s] (None: every one).
+
+    ``base`` is the control period [s]; :class:`ConfigError` unless ``record_dt`` is a whole
+    multiple of it.
+    """
     if record_dt is None:
         return 1
     record_dt = real(record_dt, "record_dt")
@@ -287,8 +292,10 @@ class Simulator:
         return ref
 
     def _measure(self, t: float, q: np.ndarray, v: np.ndarray) -> Measurement:
-        """What the controller sees of the true state at ``t`` (the sensor model's
-        measurement, or the state itself)."""
+        """What the controller sees of the true state at ``t``.
+
+        That is the sensor model's measurement, or the state itself.
+        """
         return Measurement(t, q, v) if self.sensors is None else self.sensors.measure(t, q, v)
 
     def _control(
@@ -299,10 +306,12 @@ class Simulator:
         xc: np.ndarray,
         measurement: Measurement | None = None,
     ) -> tuple[ControlOutput, Reference]:
-        """The controller's output at ``(t, q, v, x_c)`` (given ``measurement``, or one taken
-        now); raises :class:`_Stop` when the state is not finite (an RK4 stage can leave the
-        finite numbers before a step ends), the controller raises, or its outputs have the
-        wrong size or a non-finite torque."""
+        """The controller's output at ``(t, q, v, x_c)`` (given ``measurement``, or one taken now).
+
+        Raises :class:`_Stop` when the state is not finite (an RK4 stage can leave the finite
+        numbers before a step ends), the controller raises, or its outputs have the wrong
+        size or a non-finite torque.
+        """
         if not (_finite(q) and _finite(v) and _finite(xc)):
             raise _Stop("non_finite", f"non-finite state at t = {t:.6g} s")
         ref = self._reference(t)
@@ -357,10 +366,12 @@ class Simulator:
         first: ControlOutput | None,
         t_end: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One RK4 step of (q, v[, x_c]); ``held`` is the zero-order-hold output (sampled
-        mode) and ``first`` the output already computed at (t, q, v, x_c) (continuous).
-        ``t_end`` is ``t + dt`` as the caller computes the next step's time (default
-        ``t + dt``), so that the last stage and the next step's first see the same time.
+        """One RK4 step of (q, v[, x_c]).
+
+        ``held`` is the zero-order-hold output (sampled mode) and ``first`` the output already
+        computed at (t, q, v, x_c) (continuous). ``t_end`` is ``t + dt`` as the caller
+        computes the next step's time (default ``t + dt``), so that the last stage and the
+        next step's first see the same time.
 
         Classical RK4 on ``z = [Θ; v; x_c]`` (``x_c`` in continuous mode only) from
         ``z0 = [0; v; x_c]``, the configuration being ``q ⊕ Θ``: stage i is evaluated at
@@ -609,8 +620,10 @@ def lyapunov_functions(
 
 
 def _excitation(scenario: Any, arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """The run file's ``excitation`` key from the recorded motion (:mod:`ffadapt.excitation`),
-    NaN where it cannot be computed (fewer rows than a window, a non-finite state)."""
+    """The run file's ``excitation`` key from the recorded motion (:mod:`ffadapt.excitation`).
+
+    NaN where it cannot be computed (fewer rows than a window, a non-finite state).
+    """
     from .excitation import excitation_measure, motion_regressors, parameter_scales
 
     t = arrays["t"]
@@ -627,14 +640,19 @@ def _excitation(scenario: Any, arrays: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def _finite(x: np.ndarray) -> bool:
-    """All entries finite. The dot product is the fast test (NaN and inf propagate); it
-    overflows only for entries beyond ~1e154, which the exact test then clears."""
+    """All entries finite.
+
+    The dot product is the fast test (NaN and inf propagate); it overflows only for entries
+    beyond ~1e154, which the exact test then clears.
+    """
     return math.isfinite(x.dot(x)) or bool(np.isfinite(x).all())
 
 
 def _world_aligned(pose: np.ndarray, twist: np.ndarray) -> np.ndarray:
-    """A LOCAL twist (6,) of a frame at ``pose`` (x y z qx qy qz qw), world-aligned: both
-    3-vectors rotated by the frame's orientation."""
+    """A LOCAL twist (6,) of a frame at ``pose`` (x y z qx qy qz qw), world-aligned.
+
+    Both 3-vectors are rotated by the frame's orientation.
+    """
     R = pin.XYZQUATToSE3(pose).rotation
     return twist.reshape(2, 3).dot(R.T).ravel()
 
@@ -655,8 +673,11 @@ def _world_momentum(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarr
 def row_spacing(
     scenario: Any, dt: float, mode: str, control_rate: float | None, record_dt: float | None
 ) -> float | None:
-    """The ``record_dt`` a run uses: as given; else in continuous mode the scenario's, as a
-    whole number of steps (at least one); else None (a row every control sample)."""
+    """The ``record_dt`` a run uses [s].
+
+    As given; else in continuous mode the scenario's, as a whole number of steps (at least
+    one); else None (a row every control sample).
+    """
     if record_dt is None and mode == "continuous" and scenario.record_dt is not None:
         record_dt = dt * max(1, round(scenario.record_dt / dt))
     return record_dt
@@ -669,8 +690,10 @@ def resolve_settings(
     mode: str | None = None,
     control_rate: float | None = None,
 ) -> tuple[float, float, str, float | None]:
-    """``(duration, dt, mode, control_rate)`` with the scenario's defaults filled in
-    (sampled mode defaults to 1 kHz), validated by :func:`check_settings`."""
+    """``(duration, dt, mode, control_rate)`` with the scenario's defaults filled in.
+
+    Sampled mode defaults to 1 kHz; the settings are validated by :func:`check_settings`.
+    """
     mode = scenario.mode if mode is None else mode
     dt = scenario.dt if dt is None else dt
     duration = scenario.duration if duration is None else duration
@@ -700,8 +723,10 @@ def simulate(
     extra_metadata: dict[str, object] | None = None,
     backend: str = "auto",
 ) -> SimulationResult:
-    """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's controller
-    (``adapt`` on or off) or with ``controller``; settings default to the scenario's.
+    """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's or a given controller.
+
+    The paper's controller runs with ``adapt`` on or off, unless ``controller`` is given;
+    settings default to the scenario's.
 
     The scenario's ``sensors``, ``sensor_seed`` and ``actuators`` decide what the
     controller measures and what the joints apply (``scenario.replace(sensors=None)`` for
@@ -718,8 +743,8 @@ def simulate(
     :func:`~ffadapt.metrics.summarize` figures.
 
     Raises:
-        ConfigError: bad settings or backend; BackendUnavailable: ``"compiled"`` where the
-            core is not built.
+        ConfigError: bad settings or backend.
+        BackendUnavailable: ``"compiled"`` where the core is not built.
     """
     from . import __version__
     from .compiled import CompiledSimulator, resolve_backend

@@ -109,9 +109,10 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
 
 
 def validate_structure(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
-    """Check that a URDF is one tree of bounded size with usable joints and shapes, before
-    any graph search or Pinocchio sees it (both assume a tree; Pinocchio's memory grows with
-    the cube of the number of joints).
+    """Check that a URDF is one tree of bounded size with usable joints and shapes.
+
+    This runs before any graph search or Pinocchio sees the URDF (both assume a tree;
+    Pinocchio's memory grows with the cube of the number of joints).
 
     Checks: at most :data:`MAX_LINKS` links and :data:`MAX_MOVABLE_JOINTS` movable joints;
     unique link and joint names; every joint's parent and child exist; no link has two
@@ -437,8 +438,11 @@ def reroot(urdf: yourdfpy.URDF, path: ChainPath) -> tuple[yourdfpy.URDF, dict[st
 
 @contextlib.contextmanager
 def _quiet_yourdfpy() -> Iterator[None]:
-    """yourdfpy logs "Unable to resolve filename" for every mesh it cannot find while writing;
-    ffadapt loads no meshes there (:mod:`ffadapt.collision` reports those it cannot load)."""
+    """Silence yourdfpy's logger below ERROR while the block runs.
+
+    yourdfpy logs "Unable to resolve filename" for every mesh it cannot find while writing;
+    ffadapt loads no meshes there (:mod:`ffadapt.collision` reports those it cannot load).
+    """
     logger = logging.getLogger("yourdfpy")
     level = logger.level
     logger.setLevel(logging.ERROR)

@@ -1,5 +1,7 @@
-"""``ffadapt bench [--quick] [--json FILE] [--repeat N]``: the closed loop against the
-Pinocchio floor (:mod:`ffadapt.bench`)."""
+"""``ffadapt bench``: the closed loop against the Pinocchio floor (:mod:`ffadapt.bench`).
+
+Usage: ``ffadapt bench [--quick] [--json FILE] [--repeat N]``.
+"""
 
 from __future__ import annotations
 

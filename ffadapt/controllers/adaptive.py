@@ -253,10 +253,12 @@ class AdaptiveController(Controller):
         return q, v
 
     def _Lambda_q_inverted(self) -> np.ndarray:
-        """Λ_q on the inverted chain. Λ_q is given in URDF joint order; (12) is written on the
-        inverted chain, whose joints are reversed with opposite sign (τ' = -rev(τ),
-        s_q' = -rev(s_q)), so the gain there is Λ_q reversed in both indices (the signs
-        cancel)."""
+        """Λ_q on the inverted chain: Λ_q reversed in both indices.
+
+        Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose joints
+        are reversed with opposite sign (τ' = -rev(τ), s_q' = -rev(s_q)), so the gain there is
+        Λ_q reversed in both indices (the signs cancel).
+        """
         return self.gains.Lambda_q[::-1, ::-1]
 
     def _output_reference(
@@ -297,15 +299,18 @@ class AdaptiveController(Controller):
         return eta, etadot, eta - v[:6], _blockwise(R.T, Lambda @ s_w)
 
     def _centering_rate(self, q: np.ndarray) -> np.ndarray:
-        """``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²): the null-space
-        velocity that steers the joints towards the middle of their ranges [rad/s]."""
+        """``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²) [rad/s].
+
+        The null-space velocity that steers the joints towards the middle of their ranges.
+        """
         if self.centering_gain == 0.0:
             return self._zeros_n
         return -self.centering_gain * self._centering_weight * (q[7:] - self._mid)
 
     def _dls_solve(self, H_em: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """``H_em^+ r`` for ``r`` (6,) or (6, k), with the damped least-squares inverse
-        ``H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1``.
+        """``H_em^+ r`` for ``r`` (6,) or (6, k), with the damped least-squares inverse.
+
+        The inverse is ``H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1``.
 
         For λ > 0 that is the first n entries of the minimum-norm solution of
         ``[H_em, λ I] y = r`` (one LAPACK ``gels``, orthogonal factorisation: no squared
