@@ -45,7 +45,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -199,8 +199,10 @@ class Case:
         return out
 
     def _step(self, xc: np.ndarray, mode: str) -> Callable[[], object]:
-        """One loop iteration of :class:`Simulator` (controller at t, RK4 step to t + dt)
-        from a fixed state, the time advancing by dt per call."""
+        """One loop iteration of :class:`Simulator` (controller at t, RK4 step to t + dt).
+
+        Each call starts from the same fixed state, the time advancing by dt per call.
+        """
         dt = 1e-3  # [s]
         sim = Simulator(self.robot, self.plant, self.controller, self.trajectory, dt=dt,
                         mode=mode, control_rate=1000.0 if mode == "sampled" else None)  # fmt: skip
@@ -295,7 +297,8 @@ def _realtime_factor(sc: Any, settings: Settings, **options: Any) -> float:
     rtfs = []
     for _ in range(max(1, settings.sim_repeat)):
         r = simulate(sc, duration=settings.sim_duration, **options)
-        simulated = r.steps * float(r.metadata["dt"])
+        dt = cast(float, r.metadata["dt"])  # simulate() records the step it ran with
+        simulated = r.steps * float(dt)
         rtfs.append(simulated / r.wall_time if r.wall_time > 0 else math.inf)
     return float(np.median(rtfs))
 
@@ -321,7 +324,7 @@ def machine_info() -> dict[str, object]:
     }
 
 
-def _fit_exponent(ns: Sequence[int], costs: Sequence[float]) -> float:
+def _fit_exponent(ns: Sequence[float], costs: Sequence[float]) -> float:
     if len(ns) < 2:
         return math.nan
     return float(np.polyfit(np.log(ns), np.log(costs), 1)[0])
@@ -340,7 +343,8 @@ def run_benchmark(
     Python figures whenever they were measured.
 
     BLAS is limited to one thread throughout, as :meth:`Simulator.run` does (its threads
-    only cost time on arrays this small)."""
+    only cost time on arrays this small).
+    """
     from . import compiled
     from .exceptions import ConfigError
 
@@ -425,8 +429,11 @@ def _measure(
 
 
 def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[[int], float]]:
-    """The timers of the compiled backend: ``timer(calls)`` runs ``calls`` calls in a C++
-    loop and returns the time of one [s] (no Python call is timed)."""
+    """The timers of the compiled backend, one per item of :meth:`Case.items`.
+
+    ``timer(calls)`` runs ``calls`` calls in a C++ loop and returns the time of one [s] (no
+    Python call is timed).
+    """
     from .compiled import CompiledSimulator, make_controller, make_plant, make_regressor
 
     q, v, t = case.q, case.v, case.t
@@ -503,8 +510,10 @@ def _run_benchmark(
 
 
 def format_table(r: dict[str, Any]) -> str:
-    """The results as a plain-text table (what ``ffadapt bench`` prints): one column per
-    backend measured."""
+    """The results as a plain-text table (what ``ffadapt bench`` prints).
+
+    The table has one column per backend measured.
+    """
     columns = [r] + ([r["python"]] if "python" in r else [])
     names = [c["backend"] for c in columns]
 

@@ -21,17 +21,22 @@ other controller or trajectory runs on the Python backend.
 from __future__ import annotations
 
 import weakref
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pinocchio as pin
 
 from .controllers.adaptive import AdaptiveController
+from .controllers.base import Controller, Reference
 from .exceptions import BackendUnavailable, ConfigError, ModelError
 from .model import FreeFloatingRobot
 from .regressor import Regressor
 from .trajectory import InclinedCircle
 from .urdf import to_xml
+
+if TYPE_CHECKING:  # ffadapt.simulation imports this module (at run time, inside functions)
+    from .simulation import SimulationResult
 
 try:  # built by pip install unless FFADAPT_BUILD_CORE=0
     from . import _core  # type: ignore[attr-defined]
@@ -76,9 +81,11 @@ def core() -> Any:
 def unsupported(
     controller: object, trajectory: object, sensors: object = None, actuators: object = None
 ) -> str:
-    """Why the compiled core cannot run this closed loop ("" if it can): it runs
-    :class:`AdaptiveController` on a plain :class:`InclinedCircle` with exact measurements
-    and the commanded torques applied as they are."""
+    """Why the compiled core cannot run this closed loop ("" if it can).
+
+    The core runs :class:`AdaptiveController` on a plain :class:`InclinedCircle` with exact
+    measurements and the commanded torques applied as they are.
+    """
     if type(controller) is not AdaptiveController or type(trajectory) is not InclinedCircle:
         return (
             f"runs AdaptiveController on an InclinedCircle, not {type(controller).__name__} "
@@ -140,8 +147,11 @@ def inverted_xml(robot: FreeFloatingRobot) -> str:
 
 
 def raw_inertias(model: pin.Model) -> np.ndarray:
-    """(njoints, 10) body inertias as Pinocchio holds them: mass, lever (3), rotational
-    inertia about the centre of mass (xx, xy, yy, xz, yz, zz)."""
+    """(njoints, 10) body inertias as Pinocchio holds them.
+
+    Each row is the mass [kg], the lever (3) [m] and the rotational inertia about the centre
+    of mass (xx, xy, yy, xz, yz, zz) [kg m^2].
+    """
     out = np.zeros((model.njoints, 10))
     for j, inertia in enumerate(model.inertias):
         I = inertia.inertia
@@ -179,8 +189,10 @@ def make_regressor(reg: Regressor) -> Any:
 
 
 def make_controller(ctrl: AdaptiveController) -> Any:
-    """The core's controller for an :class:`~ffadapt.controllers.AdaptiveController` (its
-    gains and options as validated by the Python class)."""
+    """The core's controller for an :class:`~ffadapt.controllers.AdaptiveController`.
+
+    It gets the gains and options as validated by the Python class.
+    """
     g = ctrl.gains
     return core().AdaptiveController(
         make_regressor(ctrl.regressor),
@@ -214,10 +226,11 @@ def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> Any:
 
 
 class CompiledSimulator:
-    """:class:`ffadapt.simulation.Simulator` on the compiled core: the same arguments, the
-    same settings checks, the same run result (rows, stop categories and messages); a run
-    makes no Python call per step (only a poll every few hundred steps for Ctrl-C and the
-    progress bar).
+    """:class:`ffadapt.simulation.Simulator` on the compiled core.
+
+    The same arguments, the same settings checks, the same run result (rows, stop categories
+    and messages); a run makes no Python call per step (only a poll every few hundred steps
+    for Ctrl-C and the progress bar).
 
     Raises:
         BackendUnavailable: the core is not built.
@@ -231,8 +244,8 @@ class CompiledSimulator:
         self,
         robot: FreeFloatingRobot,
         plant_model: pin.Model,
-        controller: AdaptiveController,
-        trajectory: InclinedCircle,
+        controller: Controller,
+        trajectory: Callable[[float], Reference],
         *,
         dt: float,
         mode: str = "continuous",
@@ -241,25 +254,29 @@ class CompiledSimulator:
         a_true: np.ndarray | None = None,
         check_limits: bool = True,
     ) -> None:
+        """Check the core, the closed loop and the settings; build the core's simulator."""
         from .simulation import check_settings, record_every
 
         core()
         if not supports(controller, trajectory):
             resolve_backend("compiled", controller, trajectory)  # raises, naming them
+        # supports() has checked the exact types: an AdaptiveController on an InclinedCircle
+        adaptive = cast(AdaptiveController, controller)
+        circle = cast(InclinedCircle, trajectory)
         self.substeps = check_settings(dt, mode, control_rate)
         self.robot = robot
-        self.controller = controller
-        self.trajectory = trajectory
+        self.controller = adaptive
+        self.trajectory = circle
         self.dt = float(dt)
         self.mode = mode
         self.control_rate = control_rate
         self.record_every = record_every(record_dt, self.dt * self.substeps)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
-        Gamma = None if self.a_true is None else np.asarray(controller.gains.Gamma)
+        Gamma = None if self.a_true is None else np.asarray(adaptive.gains.Gamma)
         lo, hi = robot.limits.lower, robot.limits.upper
         self._sim = core().Simulator(
-            make_plant(robot, plant_model), make_controller(controller),
-            make_trajectory(trajectory), self.dt, mode, self.substeps, self.record_every,
+            make_plant(robot, plant_model), make_controller(adaptive),
+            make_trajectory(circle), self.dt, mode, self.substeps, self.record_every,
             bool(check_limits), Gamma, self.a_true, np.asarray(lo, dtype=float),
             np.asarray(hi, dtype=float), list(robot.inverted_joint_names),
         )  # fmt: skip
@@ -272,7 +289,7 @@ class CompiledSimulator:
         *,
         progress: bool = False,
         raise_on_divergence: bool = False,
-    ) -> Any:
+    ) -> SimulationResult:
         """As :meth:`ffadapt.simulation.Simulator.run`."""
         from .controllers.base import Measurement
         from .exceptions import SimulationDiverged

@@ -18,6 +18,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import overload
 
 import numpy as np
 import pinocchio as pin
@@ -34,8 +35,10 @@ def _se3(T: np.ndarray) -> pin.SE3:
 
 
 def _pin_model(xml: str, name: str) -> pin.Model:
-    """Pinocchio's free-flyer model of a URDF string; urdfdom's own messages on stderr are
-    captured and folded into the one-line error."""
+    """Pinocchio's free-flyer model of a URDF string, without gravity.
+
+    urdfdom's own messages on stderr are captured and folded into the one-line error.
+    """
     try:
         with warnings.catch_warnings(), native_stderr() as chatter:
             warnings.simplefilter("ignore")
@@ -65,6 +68,14 @@ class FreeFloatingRobot:
     Build with :meth:`from_urdf`. Both Pinocchio models are public (``base_model``,
     ``inverted_model``) and so is the re-rooted URDF (``inverted_urdf``).
 
+    Args:
+        urdf: the parsed URDF (base-rooted); joints without position limits get stand-in
+            limits in place, with an :class:`~ffadapt.urdf.UnlimitedJointWarning`.
+        ee_link: the end-effector link (the root of the inverted chain).
+        base_link: the base link (default: the URDF's root link).
+        target_link: the grasped target's link, or ``None``.
+        source: where the URDF came from (file name or ``"<string>"``), for messages.
+
     Attributes:
         n: number of arm joints.
         joint_names: arm joints in URDF order (base to end-effector).
@@ -73,6 +84,11 @@ class FreeFloatingRobot:
         base_link, ee_link, target_link: link names (``target_link`` may be ``None``).
         limits: :class:`JointLimits` in URDF order and sign.
         unlimited_joints: joints that had no position limit in the file.
+
+    Raises:
+        URDFError: not a URDF, bad link names, invalid structure or inertia, no serial path,
+            or a model Pinocchio cannot build.
+        ModelError: the tree is not a serial arm, or Pinocchio orders the joints otherwise.
     """
 
     def __init__(
@@ -84,6 +100,7 @@ class FreeFloatingRobot:
         target_link: str | None = None,
         source: str = "<urdf>",
     ) -> None:
+        """Validate the URDF, re-root it at the end-effector, build both models and their Data."""
         self.source = source
         if not isinstance(urdf, yourdfpy.URDF):
             raise URDFError(source, f"expected a yourdfpy.URDF, got {type(urdf).__name__}")
@@ -129,10 +146,10 @@ class FreeFloatingRobot:
             (self.base_model, self.joint_names),
             (self.inverted_model, self.inverted_joint_names),
         ):
-            names = list(model.names)[2:]
-            if names != order or model.nv != 6 + self.n or model.nq != 7 + self.n:
+            joint_order = list(model.names)[2:]
+            if joint_order != order or model.nv != 6 + self.n or model.nq != 7 + self.n:
                 raise ModelError(
-                    f"{source}: unexpected Pinocchio joint order {names}, expected {order}"
+                    f"{source}: unexpected Pinocchio joint order {joint_order}, expected {order}"
                 )
         self.tip_joint = self.n + 1  # Pinocchio joint id of the body that holds the base link
         lim = [j.limit for j in movable]
@@ -168,9 +185,17 @@ class FreeFloatingRobot:
         return cls(urdf, ee_link, base_link=base_link, target_link=target_link, source=str(path))
 
     @classmethod
-    def from_string(cls, xml: str, ee_link: str, **kwargs: str | None) -> FreeFloatingRobot:
+    def from_string(
+        cls,
+        xml: str,
+        ee_link: str,
+        *,
+        base_link: str | None = None,
+        target_link: str | None = None,
+    ) -> FreeFloatingRobot:
         """Load a URDF from an XML string (see :meth:`from_urdf`)."""
-        return cls(U.read_urdf(xml, is_string=True), ee_link, source="<string>", **kwargs)  # type: ignore[arg-type]
+        urdf = U.read_urdf(xml, is_string=True)
+        return cls(urdf, ee_link, base_link=base_link, target_link=target_link, source="<string>")
 
     def urdf_xml(self) -> str:
         """The base-rooted URDF (as used, with stand-in limits filled in) as XML."""
@@ -219,6 +244,12 @@ class FreeFloatingRobot:
         """Base-rooted configuration from base pose (x y z qx qy qz qw) and φ (URDF order)."""
         return np.concatenate([_check_pose(base_pose, "base_pose"), self._check_n(phi, "phi")])
 
+    @overload
+    def to_inverted(self, q_base: np.ndarray, v_base: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def to_inverted(
+        self, q_base: np.ndarray, v_base: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]: ...
     def to_inverted(
         self, q_base: np.ndarray, v_base: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -246,6 +277,10 @@ class FreeFloatingRobot:
         v_ee = pin.getFrameVelocity(m, d, self._fid_ee_b, pin.LOCAL).vector
         return q_inv, np.concatenate([v_ee, self.phi_to_inverted(v[6:])])
 
+    @overload
+    def to_base(self, q_inv: np.ndarray, v_inv: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def to_base(self, q_inv: np.ndarray, v_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
     def to_base(
         self, q_inv: np.ndarray, v_inv: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -301,8 +336,10 @@ class FreeFloatingRobot:
         return check_vector(x, self.n, name)
 
     def summary(self, phi0: np.ndarray | None = None) -> str:
-        """A printable summary: bodies, masses, joints; cond(H), σ_min(J*_e) and the clearance
-        (:mod:`ffadapt.collision`) at ``phi0``."""
+        """A printable summary: bodies, masses, joints; cond(H), σ_min(J*_e), clearance at ``phi0``.
+
+        The clearance is that of :mod:`ffadapt.collision`; ``phi0`` defaults to zeros.
+        """
         from .collision import Clearance
         from .dynamics import compute_dynamics
 

@@ -107,6 +107,7 @@ class AdaptiveController(Controller):
         centering_gain: float = 0.0,
         regressor: Regressor | None = None,
     ) -> None:
+        """Check the arguments and gain shapes; precompute the joint-centring middle and weight."""
         check_type(robot, FreeFloatingRobot, "robot")
         check_type(gains, Gains, "gains")
         if reading not in READINGS:
@@ -147,9 +148,11 @@ class AdaptiveController(Controller):
 
     # ------------------------------------------------------------------ interface
     def state_size(self) -> int:
+        """Size of the state: p (``a_hat``), plus n (``phidot_r``) in the exact reading."""
         return self.p + (self.n if self.reading == "exact" else 0)
 
     def parameter_estimate(self, state: np.ndarray) -> np.ndarray:
+        """(p,) the estimate ``a_hat``, the first ``p`` entries of ``state``."""
         return state[: self.p]
 
     def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
@@ -166,6 +169,18 @@ class AdaptiveController(Controller):
     def compute(
         self, measurement: Measurement, reference: Reference, state: np.ndarray
     ) -> ControlOutput:
+        """Torque (12) and the state's rate: that of ``a_hat`` (13), then ``phiddot_r`` (11a).
+
+        ``phiddot_r`` is part of the rate in the exact reading only; the rate of ``a_hat`` is
+        zero when ``adapt`` is False. The output's ``tau`` is in URDF order and sign [N m],
+        ``reference_velocity`` is ``v_r = [eta; phidot_r]`` (LOCAL) and ``a_hat`` the estimate
+        the torque used.
+
+        Raises:
+            StateError: a measurement, reference or state of the wrong shape, non-finite, or
+                with a quaternion that is not of unit norm.
+            SingularityError: ``H_em_hat`` is rank deficient and ``dls_damping`` is 0.
+        """
         p = self.p
         q, v = self._measured(measurement)
         state = _check(state, self.state_size(), "state")
@@ -238,10 +253,12 @@ class AdaptiveController(Controller):
         return q, v
 
     def _Lambda_q_inverted(self) -> np.ndarray:
-        """Λ_q on the inverted chain. Λ_q is given in URDF joint order; (12) is written on the
-        inverted chain, whose joints are reversed with opposite sign (τ' = -rev(τ),
-        s_q' = -rev(s_q)), so the gain there is Λ_q reversed in both indices (the signs
-        cancel)."""
+        """Λ_q on the inverted chain: Λ_q reversed in both indices.
+
+        Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose joints
+        are reversed with opposite sign (τ' = -rev(τ), s_q' = -rev(s_q)), so the gain there is
+        Λ_q reversed in both indices (the signs cancel).
+        """
         return self.gains.Lambda_q[::-1, ::-1]
 
     def _output_reference(
@@ -282,15 +299,18 @@ class AdaptiveController(Controller):
         return eta, etadot, eta - v[:6], _blockwise(R.T, Lambda @ s_w)
 
     def _centering_rate(self, q: np.ndarray) -> np.ndarray:
-        """``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²): the null-space
-        velocity that steers the joints towards the middle of their ranges [rad/s]."""
+        """``phidot_c = -K_c W (φ' - φ'_mid)``, W = diag(1 / half-range²) [rad/s].
+
+        The null-space velocity that steers the joints towards the middle of their ranges.
+        """
         if self.centering_gain == 0.0:
             return self._zeros_n
         return -self.centering_gain * self._centering_weight * (q[7:] - self._mid)
 
     def _dls_solve(self, H_em: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """``H_em^+ r`` for ``r`` (6,) or (6, k), with the damped least-squares inverse
-        ``H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1``.
+        """``H_em^+ r`` for ``r`` (6,) or (6, k), with the damped least-squares inverse.
+
+        The inverse is ``H_em^+ = H_em^T (H_em H_em^T + λ² I)^-1``.
 
         For λ > 0 that is the first n entries of the minimum-norm solution of
         ``[H_em, λ I] y = r`` (one LAPACK ``gels``, orthogonal factorisation: no squared
