@@ -36,7 +36,7 @@ from .trajectory import InclinedCircle
 from .urdf import to_xml
 
 if TYPE_CHECKING:  # ffadapt.simulation imports this module (at run time, inside functions)
-    from .simulation import SimulationResult
+    from .simulator import SimulationResult
 
 try:  # built by pip install unless FFADAPT_BUILD_CORE=0
     from . import _core  # type: ignore[attr-defined]
@@ -255,7 +255,7 @@ class CompiledSimulator:
         check_limits: bool = True,
     ) -> None:
         """Check the core, the closed loop and the settings; build the core's simulator."""
-        from .simulation import check_settings, record_every
+        from .settings import check_settings, record_every
 
         core()
         if not supports(controller, trajectory):
@@ -293,7 +293,8 @@ class CompiledSimulator:
         """As :meth:`ffadapt.simulation.Simulator.run`."""
         from .controllers.base import Measurement
         from .exceptions import SimulationDiverged
-        from .simulation import SimulationResult, check_settings
+        from .settings import check_settings
+        from .simulator import SimulationResult
 
         check_settings(self.dt, self.mode, self.control_rate, duration)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)

@@ -85,3 +85,12 @@ def real(x: object, name: str) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
         raise ConfigError(f"{name}: expected a number, got {type(x).__name__} {brief(x)}")
     return float(x)
+
+
+def all_finite(x: np.ndarray) -> bool:
+    """Whether every entry of the float array ``x`` is finite (the simulators' hot path).
+
+    The dot product is the fast test (NaN and inf propagate); it overflows only for entries
+    beyond ~1e154, which the exact test then clears.
+    """
+    return math.isfinite(x.dot(x)) or bool(np.isfinite(x).all())

@@ -16,7 +16,8 @@ import pinocchio as pin
 import pytest
 
 from ffadapt import FreeFloatingRobot
-from ffadapt.bench import TARGETS, synthetic_arm_urdf
+from ffadapt.bench import TARGETS
+from ffadapt.bench_cases import synthetic_arm_urdf
 from ffadapt.cli import main
 from ffadapt.regressor import Regressor
 
