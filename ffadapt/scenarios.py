@@ -451,7 +451,10 @@ def paper_excited_scenario(**options: Any) -> Scenario:
     gains = Gains(g.K_v, g.Lambda, g.Lambda_q, EXCITED_GAMMA_SCALE * g.Gamma_inv,
                   name="practical-excited", n=g.n)  # fmt: skip
     return sc.replace(
-        name="paper-excited", gains=gains, circle={**sc.circle, "excitation": PAPER_EXCITATION}
+        name="paper-excited",
+        gains=gains,
+        circle={**sc.circle, "excitation": PAPER_EXCITATION},
+        actuators=ActuatorModel(saturate=True),  # never reached here (21 N m of 50)
     )
 
 
