@@ -10,7 +10,7 @@ importable from here.
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -33,6 +33,9 @@ from .settings import (
 from .simulator import SimulationResult, Simulator
 from .validation import brief, check_type
 
+if TYPE_CHECKING:
+    from .scenarios import Scenario
+
 __all__ = [
     "MAX_RECORDED_ROWS",
     "MODES",
@@ -49,7 +52,7 @@ __all__ = [
 
 
 def simulate(
-    scenario: Any,
+    scenario: Scenario,
     adapt: bool = True,
     *,
     controller: Controller | None = None,
@@ -70,17 +73,35 @@ def simulate(
 
     The scenario's ``sensors``, ``sensor_seed`` and ``actuators`` decide what the
     controller measures and what the joints apply (``scenario.replace(sensors=None)`` for
-    exact measurements).
+    exact measurements). After the run, every row gets its clearance
+    (:mod:`ffadapt.collision`) and the excitation measure (:mod:`ffadapt.excitation`),
+    whichever backend made it.
 
-    ``backend`` chooses who runs the closed loop: ``"python"`` (this module, the reference),
-    ``"compiled"`` (the C++ core, :mod:`ffadapt.compiled`; for
-    :class:`~ffadapt.controllers.AdaptiveController` on the scenario's circle only) or
-    ``"auto"`` (compiled where it is built and the controller is the built-in one, else
-    Python). Both give the same run to round-off; the one used is in the metadata.
+    Args:
+        scenario: robot, true and planned parameters, start, trajectory, gains and steps.
+        adapt: the paper's controller integrates the update law (13) (False: the
+            non-adaptive baseline, estimates frozen at the planned model).
+        controller: any :class:`~ffadapt.controllers.Controller` instead of the paper's.
+        duration: simulated time [s] (default: the scenario's).
+        dt: integration step [s] (default: the scenario's).
+        mode: ``"continuous"`` (controller inside RK4) or ``"sampled"`` (zero-order hold).
+        control_rate: controller rate in sampled mode [Hz] (default 1000).
+        record_dt: spacing of recorded rows [s] (default: the scenario's in continuous
+            mode, every control sample in sampled mode).
+        progress: show a progress bar (tqdm, on stderr, after a second).
+        check_limits: stop when a joint leaves its position limits.
+        extra_metadata: added to the run file's metadata.
+        backend: who runs the closed loop: ``"python"`` (:mod:`ffadapt.simulator`, the
+            reference), ``"compiled"`` (the C++ core, :mod:`ffadapt.compiled`: the paper's
+            :class:`~ffadapt.controllers.AdaptiveController` on a plain circle with exact
+            sensing) or ``"auto"`` (compiled where it is built and can run the loop, else
+            Python). Both give the same run to round-off; the one used is in the metadata.
 
-    Returns a :class:`SimulationResult` whose ``run`` is the validated
-    :class:`~ffadapt.runfile.Run` (incomplete if the run diverged) and ``metrics`` its
-    :func:`~ffadapt.metrics.summarize` figures.
+    Returns:
+        A :class:`SimulationResult` whose ``run`` is the validated
+        :class:`~ffadapt.runfile.Run` (incomplete if the run stopped early: its
+        ``stop_reason`` says why) and ``metrics`` its :func:`~ffadapt.metrics.summarize`
+        figures.
 
     Raises:
         ConfigError: bad settings or backend.

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import FFAdaptError, GainError, SingularityError, StateError
+from ffadapt import ConfigError, FFAdaptError, GainError, SingularityError, StateError
 from ffadapt.controllers import AdaptiveController, Measurement, Reference
 from ffadapt.gains import Gains
 from ffadapt.orientation import orientation_error, orientation_error_rate
@@ -147,12 +147,11 @@ def test_bad_construction(scenario: Scenario) -> None:
         ("dls_damping", np.nan),
         ("nullspace_gain", -1.0),
     ):
-        with pytest.raises(StateError) as info:
+        with pytest.raises(ConfigError) as info:  # options are configuration, not state
             AdaptiveController(scenario.robot, Gains.paper(), a0, **{option: value})
-        assert info.value.name == option
-    with pytest.raises(StateError) as info:  # gains for another arm
+        assert str(info.value).startswith(f"{option}:"), str(info.value)
+    with pytest.raises(ConfigError, match=r"^gains: they are for n=6"):  # gains for another arm
         AdaptiveController(scenario.robot, Gains.paper(n=6), a0)
-    assert info.value.name == "gains"
 
 
 def _bad_inputs(scenario: Scenario):

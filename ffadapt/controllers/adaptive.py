@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from ..exceptions import SingularityError, StateError
+from ..exceptions import ConfigError, SingularityError, StateError
 from ..gains import Gains
 from ..model import FreeFloatingRobot
 from ..orientation import orientation_error, orientation_error_rate
@@ -111,22 +111,22 @@ class AdaptiveController(Controller):
         check_type(robot, FreeFloatingRobot, "robot")
         check_type(gains, Gains, "gains")
         if reading not in READINGS:
-            raise StateError("reading", f"{reading!r} is not one of {READINGS}")
+            raise ConfigError(f"reading: {reading!r} is not one of {READINGS}")
         dls_damping = real(dls_damping, "dls_damping")
         nullspace_gain = real(nullspace_gain, "nullspace_gain")
         centering_gain = real(centering_gain, "centering_gain")
         if not (np.isfinite(dls_damping) and dls_damping >= 0.0):
-            raise StateError("dls_damping", f"{dls_damping} must be finite and >= 0")
+            raise ConfigError(f"dls_damping: {dls_damping} must be finite and >= 0")
         if not (np.isfinite(nullspace_gain) and nullspace_gain >= 0.0):
-            raise StateError("nullspace_gain", f"{nullspace_gain} must be finite and >= 0")
+            raise ConfigError(f"nullspace_gain: {nullspace_gain} must be finite and >= 0")
         self.robot = robot
         self.regressor = Regressor(robot) if regressor is None else regressor
         self.n = robot.n
         self.p = self.regressor.n_params
         if gains.Lambda_q.shape != (self.n, self.n) or gains.Gamma_inv.shape != (self.p, self.p):
-            raise StateError(
-                "gains",
-                f"gains are for n={gains.n}, p={gains.n_params}; robot has n={self.n}, p={self.p}",
+            raise ConfigError(
+                f"gains: they are for n={gains.n}, p={gains.n_params}; "
+                f"the robot has n={self.n}, p={self.p}"
             )
         self.gains = gains
         self.a_hat0 = _check(a_hat0, self.p, "a_hat0").copy()
@@ -135,7 +135,7 @@ class AdaptiveController(Controller):
         self.dls_damping = float(dls_damping)
         self.nullspace_gain = float(nullspace_gain)
         if not (np.isfinite(centering_gain) and centering_gain >= 0.0):
-            raise StateError("centering_gain", f"{centering_gain} must be finite and >= 0")
+            raise ConfigError(f"centering_gain: {centering_gain} must be finite and >= 0")
         self.centering_gain = float(centering_gain)
         # joint-range middle and weight 1/half-range² in the inverted chain's coordinates
         # (φ' = -reversed(φ)); unlimited joints get weight 0
@@ -171,10 +171,22 @@ class AdaptiveController(Controller):
     ) -> ControlOutput:
         """Torque (12) and the state's rate: that of ``a_hat`` (13), then ``phiddot_r`` (11a).
 
-        ``phiddot_r`` is part of the rate in the exact reading only; the rate of ``a_hat`` is
-        zero when ``adapt`` is False. The output's ``tau`` is in URDF order and sign [N m],
-        ``reference_velocity`` is ``v_r = [eta; phidot_r]`` (LOCAL) and ``a_hat`` the estimate
-        the torque used.
+        Computes ``eta``, ``etadot`` and ``s`` (9)-(10) from the measured pose and twist and the
+        reference, ``phidot_r`` (11b, or the state in the exact reading) and ``phiddot_r``
+        (11a, with the DLS inverse and the optional null-space term), ``s_q`` (14), the
+        torque (12) and the update law (13), all with the estimated model of ``a_hat``.
+
+        Args:
+            measurement: the inverted chain's measured ``q`` (7+n) and ``v`` (6+n).
+            reference: desired end-effector pose, twist and acceleration (world frame).
+            state: ``[a_hat (p), phidot_r (n)]`` in the exact reading, ``[a_hat]`` in the
+                printed one.
+
+        Returns:
+            ``tau`` (n,) in URDF order and sign [N m]; ``state_derivative`` — the rate of
+            ``a_hat`` (zero when ``adapt`` is False), then ``phiddot_r`` in the exact
+            reading; ``reference_velocity`` ``v_r = [eta; phidot_r]`` (LOCAL); ``a_hat``, the
+            estimate the torque used.
 
         Raises:
             StateError: a measurement, reference or state of the wrong shape, non-finite, or
