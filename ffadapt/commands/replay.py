@@ -1,7 +1,7 @@
 """``ffadapt replay RUN [--html FILE] [--speed X] [--no-loop] [--stride K] [--port N]``.
 
-``RUN`` is a run directory (``runs/paper/adaptive``), a comparison directory holding
-several (``runs/paper``: shown side by side) or a run file (``trajectory.npz``, with
+``RUN`` is a run directory (``runs/practical/adaptive``), a comparison directory holding
+several (``runs/practical``: shown side by side) or a run file (``trajectory.npz``, with
 ``--urdf`` when no ``robot.urdf`` sits beside it or in its parent folder).
 """
 

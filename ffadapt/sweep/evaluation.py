@@ -84,7 +84,12 @@ def _scenario(name: str) -> Scenario:
 
 
 def simulate_draw(draw: Draw, adapt: bool, config: SweepConfig) -> RunOutcome:
-    """The default evaluator: the real simulation of ``config.scenario`` with the draw."""
+    """The default evaluator: the real simulation of ``config.scenario`` with the draw.
+
+    Rows are recorded at the scenario's ``record_dt`` (10 ms) in both modes: the metrics
+    need no more, and a row every 1 ms sample made the clearance and excitation of each row
+    cost four times the simulation.
+    """
     from ..simulation import simulate
 
     sc = _scenario(config.scenario)
@@ -93,6 +98,7 @@ def simulate_draw(draw: Draw, adapt: bool, config: SweepConfig) -> RunOutcome:
         sc.with_parameters(a_true=a_true, a_nominal=a_nominal),
         adapt=adapt,
         duration=config.duration,
+        record_dt=sc.record_dt,
         progress=False,
         backend=config.backend,
     )
