@@ -25,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+import pinocchio as pin
 
 from .model import FreeFloatingRobot
 from .parameters import BODY_PARAMETER_NAMES, dynamic_to_physical
@@ -66,7 +67,7 @@ def motion_regressors(
     v = np.empty((N, 6 + robot.n))
     for k in range(N):
         pose = arrays["ee_pose"][k]
-        R = _rotation(pose[3:])
+        R = pin.XYZQUATToSE3(pose).rotation
         twist_local = np.concatenate(
             [R.T @ arrays["ee_twist"][k][:3], R.T @ arrays["ee_twist"][k][3:]]
         )
@@ -108,14 +109,3 @@ def excitation_measure(
         eig = np.linalg.eigvalsh(0.5 * (G + G.T))
         out[k] = max(eig[0], 0.0) / eig[-1] if eig[-1] > 0 else np.nan
     return out
-
-
-def _rotation(quat: np.ndarray) -> np.ndarray:
-    x, y, z, w = quat
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
