@@ -35,6 +35,16 @@ namespace ffadapt
           + ", expected 1 (tolerance 1e-06)");
     }
 
+    /// Every off-diagonal entry exactly zero.
+    bool exactlyDiagonal(const MatrixXd & M)
+    {
+      for (Eigen::Index j = 0; j < M.cols(); ++j)
+        for (Eigen::Index i = 0; i < M.rows(); ++i)
+          if (i != j && M(i, j) != 0.0)
+            return false;
+      return true;
+    }
+
     void checkFinite(const Eigen::Ref<const VectorXd> & x, const char * name)
     {
       if (!x.allFinite())
@@ -106,6 +116,10 @@ namespace ffadapt
     // Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose joints
     // are reversed with opposite sign, so the gain there is Λ_q reversed in both indices
     Lambda_q_inv_ = s.Lambda_q.reverse();
+    Lambda_q_diagonal_ = exactlyDiagonal(Lambda_q_inv_);
+    Lambda_q_inv_diag_ = Lambda_q_inv_.diagonal();
+    Gamma_inv_diagonal_ = exactlyDiagonal(s.Gamma_inv);
+    Gamma_inv_diag_ = s.Gamma_inv.diagonal();
     mid_ = s.mid;
     centering_weight_ = s.centering_weight;
     if (!(mid_.allFinite() && centering_weight_.allFinite()))
@@ -278,7 +292,7 @@ namespace ffadapt
       // sides in one solve (N y = y - H_em^+ H_em y)
       centeringRate(q);
       y_ = phidot_c_ - phidot_r_;
-      dls_rhs_.col(1).noalias() = H_em * y_;
+      dls_rhs_.col(1).noalias() = H_em.lazyProduct(y_);
       dlsSolve(H_em, 2);
       phiddot_r_ = -dls_y_.col(0) + settings_.nullspace_gain * (y_ - dls_y_.col(1));
     }
@@ -293,8 +307,11 @@ namespace ffadapt
     s_q_ = phidot_r_ - phidot;
     out.tau_inv.resize(n);
     out.tau_inv = b_.tail(n);
-    out.tau_inv.noalias() += H_hat_.bottomRightCorner(n, n) * phiddot_r_;
-    out.tau_inv.noalias() += Lambda_q_inv_ * s_q_;
+    out.tau_inv.noalias() += H_hat_.bottomRightCorner(n, n).lazyProduct(phiddot_r_);
+    if (Lambda_q_diagonal_)
+      out.tau_inv += Lambda_q_inv_diag_.cwiseProduct(s_q_);
+    else
+      out.tau_inv.noalias() += Lambda_q_inv_ * s_q_;
     out.tau.resize(n);
     out.tau = -out.tau_inv.reverse();
 
@@ -304,7 +321,10 @@ namespace ffadapt
       R.setReferenceAcceleration(a_r_);
       u_ = v_r_ - v;
       R.regressorTranspose(u_, regressor_u_);
-      a_hat_dot_.noalias() = settings_.Gamma_inv * regressor_u_;
+      if (Gamma_inv_diagonal_)
+        a_hat_dot_ = Gamma_inv_diag_.cwiseProduct(regressor_u_);
+      else
+        a_hat_dot_.noalias() = settings_.Gamma_inv * regressor_u_;
     }
     else
       a_hat_dot_.setZero();

@@ -43,7 +43,6 @@ namespace ffadapt
           + std::to_string(model_.njoints - 1) + ")");
     const size_t nb = bodies_.size();
     H_known_.setZero(nv_, nv_);
-    C_known_.setZero(nv_, nv_);
     J_.assign(nb, Matrix6Xd::Zero(6, nv_));
     dJ_.assign(nb, Matrix6Xd::Zero(6, nv_));
     for (size_t k = 0; k < nb; ++k)
@@ -73,17 +72,19 @@ namespace ffadapt
     data_.M.triangularView<Eigen::StrictlyLower>() =
       data_.M.transpose().triangularView<Eigen::StrictlyLower>();
     H_known_ = data_.M;
-    C_known_ = pinocchio::computeCoriolisMatrix(model_, data_, q_, v_);
+    pinocchio::computeCoriolisMatrix(model_, data_, q_, v_); // C_known() is data_.C
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       const int jid = bodies_[k].joint_id;
-      if (jid != 1)
+      if (jid == 1) // the root: J = [I 0], Jdot = 0
       {
-        pinocchio::getJointJacobian(model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
-        pinocchio::getJointJacobianTimeVariation(
-          model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, dJ_[k]);
+        v_k_[k] = v_.head<6>();
+        continue;
       }
-      v_k_[k].noalias() = J_[k] * v_;
+      pinocchio::getJointJacobian(model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
+      pinocchio::getJointJacobianTimeVariation(
+        model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, dJ_[k]);
+      v_k_[k].noalias() = J_[k].lazyProduct(v_); // 6 x nv: no GEMV dispatch
     }
   }
 
@@ -95,7 +96,10 @@ namespace ffadapt
     const pinocchio::Motion zero = pinocchio::Motion::Zero();
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      w_k_[k].noalias() = J_[k] * v_r_;
+      if (bodies_[k].joint_id == 1)
+        w_k_[k] = v_r_.head<6>();
+      else
+        w_k_[k].noalias() = J_[k].lazyProduct(v_r_);
       const pinocchio::Motion v(v_k_[k]), w(w_k_[k]);
       // 1/2 (v x* I w + w x* I v), by polarisation of the quadratic term of bodyRegressor
       pinocchio::bodyRegressor(v + w, zero, Phi_plus);
@@ -112,8 +116,13 @@ namespace ffadapt
     const pinocchio::Motion zero = pinocchio::Motion::Zero();
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      alpha_k_[k].noalias() = J_[k] * a_r_;
-      alpha_k_[k].noalias() += dJ_[k] * v_r_;
+      if (bodies_[k].joint_id == 1)
+        alpha_k_[k] = a_r_.head<6>();
+      else
+      {
+        alpha_k_[k].noalias() = J_[k].lazyProduct(a_r_);
+        alpha_k_[k].noalias() += dJ_[k].lazyProduct(v_r_);
+      }
       // I (alpha + 1/2 v x w) + 1/2 (v x* I w + w x* I v)
       const pinocchio::Motion acc(alpha_k_[k] + half_vxw_[k]);
       pinocchio::bodyRegressor(zero, acc, Phi_[k]);
@@ -125,13 +134,16 @@ namespace ffadapt
   {
     checkSize(a.size(), nParams(), "a");
     out.noalias() = H_known_.lazyProduct(a_r_);
-    out.noalias() += C_known_.lazyProduct(v_r_);
+    out.noalias() += data_.C.lazyProduct(v_r_);
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       // Phi_k M_k a_k, never forming Phi_k M_k
-      const Vector10d pi = bodies_[k].M * a.segment<10>(10 * Eigen::Index(k));
+      const Vector10d pi = bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
       const Vector6d f = Phi_[k] * pi;
-      out.noalias() += J_[k].transpose() * f;
+      if (bodies_[k].joint_id == 1)
+        out.head<6>() += f;
+      else
+        out.noalias() += J_[k].transpose().lazyProduct(f);
     }
   }
 
@@ -141,9 +153,9 @@ namespace ffadapt
     checkSize(u.size(), nv_, "u");
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector6d Ju = J_[k] * u;
+      const Vector6d Ju = bodies_[k].joint_id == 1 ? Vector6d(u.head<6>()) : Vector6d(J_[k].lazyProduct(u));
       const Vector10d PhiT_Ju = Phi_[k].transpose() * Ju;
-      out.segment<10>(10 * Eigen::Index(k)).noalias() = bodies_[k].M.transpose() * PhiT_Ju;
+      out.segment<10>(10 * Eigen::Index(k)).noalias() = bodies_[k].M.transpose().lazyProduct(PhiT_Ju);
     }
   }
 
@@ -151,18 +163,26 @@ namespace ffadapt
   {
     checkSize(a.size(), nParams(), "a");
     out = H_known_;
+    bool mirrored = false;
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector10d pi = bodies_[k].M * a.segment<10>(10 * Eigen::Index(k));
+      const Vector10d pi = bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
       const Matrix6d I = spatialInertiaMatrix(pi);
       if (bodies_[k].joint_id == 1)
         out.topLeftCorner<6, 6>() += I; // J = [I 0]
       else
       {
+        // J^T I J is symmetric: its lower triangle as 6-vector dot products, then mirrored
         IJ_.noalias() = I.lazyProduct(J_[k]);
-        out += J_[k].transpose().lazyProduct(IJ_); // small: no GEMM blocking
+        const Matrix6Xd & J = J_[k];
+        for (int c = 0; c < nv_; ++c)
+          for (int r = c; r < nv_; ++r)
+            out(r, c) += J.col(r).dot(IJ_.col(c));
+        mirrored = true;
       }
     }
+    if (mirrored)
+      out.triangularView<Eigen::StrictlyUpper>() = out.transpose();
   }
 
   void Regressor::regressor(
@@ -174,7 +194,7 @@ namespace ffadapt
     setReferenceVelocity(v_r);
     setReferenceAcceleration(a_r);
     W.noalias() = H_known_ * a_r_;
-    W.noalias() += C_known_ * v_r_;
+    W.noalias() += data_.C * v_r_;
     for (size_t k = 0; k < bodies_.size(); ++k)
       Yfull.middleCols<10>(10 * Eigen::Index(k)).noalias() =
         J_[k].transpose() * (Phi_[k] * bodies_[k].M);

@@ -143,6 +143,10 @@ namespace ffadapt
     ControllerSettings settings_;
     int n_, p_, nv_;
     MatrixXd Lambda_q_inv_; // Λ_q on the inverted chain (reversed in both indices)
+    // a diagonal Λ_q or Γ⁻¹ (the paper's, every scenario's) is applied as its diagonal: the
+    // same numbers, without a dense matrix-vector product
+    bool Lambda_q_diagonal_, Gamma_inv_diagonal_;
+    VectorXd Lambda_q_inv_diag_, Gamma_inv_diag_;
     VectorXd mid_, centering_weight_;
 
     // workspaces

@@ -16,8 +16,11 @@ namespace ffadapt
   /// As LAPACK's gels that the Python reference calls: a Householder QR of the transpose
   /// A^T = [H_em^T; λ I] = Q R (an orthogonal factorisation, no squared condition number),
   /// then y = Q [R^-T r; 0]. Written out for the 6 columns (the generic Eigen decomposition
-  /// on dynamic sizes cost 3 us a solve, this 0.3 us); the reflectors are LAPACK's dlarfg
-  /// (beta = -sign(alpha) |x|, tau = (beta - alpha) / beta, v = x / (alpha - beta)).
+  /// on dynamic sizes cost 3 us a solve, this ~0.35 us for the factorisation and two
+  /// right-hand sides); the reflectors are LAPACK's dlarfg (beta = -sign(alpha) |x|,
+  /// tau = (beta - alpha) / beta, v = x / (alpha - beta)). Reflector k is nonzero in rows
+  /// k..n+k only (the damping block λ I fills in one row per column), so its loops stop
+  /// there: the same numbers as full-length loops, with a third fewer operations.
   ///
   class DampedLeastSquares
   {
@@ -29,7 +32,8 @@ namespace ffadapt
     /// \brief Factorise [H_em, λ I] for a new H_em (6, n).
     void compute(const Eigen::Ref<const MatrixXd> & H_em);
 
-    /// \brief y.leftCols(k) = H_em^+ rhs.leftCols(k) (k = 1 or 2) at the last compute().
+    /// \brief y.leftCols(k) = H_em^+ rhs.leftCols(k) (k = 1 or 2) at the last compute(); both
+    ///        columns are solved in one pass (rhs's second column is read even for k = 1).
     void solve(
       const Eigen::Matrix<double, 6, 2> & rhs, int k, Eigen::Matrix<double, Eigen::Dynamic, 2> & y);
 
@@ -38,7 +42,7 @@ namespace ffadapt
     double damping_;
     Eigen::Matrix<double, Eigen::Dynamic, 6> At_; // A^T overwritten by R and the reflectors
     Vector6d tau_;
-    VectorXd work_; // (m,) one solution
+    VectorXd work_, work2_; // (m,) the two solutions
   };
 
 } // namespace ffadapt

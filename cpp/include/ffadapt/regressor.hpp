@@ -97,7 +97,7 @@ namespace ffadapt
     }
     const MatrixXd & C_known() const
     {
-      return C_known_;
+      return data_.C;
     }
 
     /// \brief Median time [s] of the controller's Pinocchio floor (the calls of update) at
@@ -114,7 +114,7 @@ namespace ffadapt
     std::vector<UncertainBody> bodies_;
     int nv_;
 
-    MatrixXd H_known_, C_known_;
+    MatrixXd H_known_; // C_known() is data_.C, left by computeCoriolisMatrix
     std::vector<Matrix6Xd> J_, dJ_; // LOCAL joint Jacobian and its time variation per body
     std::vector<Vector6d> v_k_, w_k_, alpha_k_;
     std::vector<Matrix6x10d> Phi_;      // Phi_k at the last a_r (in pi_k; M_k applied apart)
