@@ -6,7 +6,8 @@ controller at random states, then whole closed-loop runs, whose run files must a
 (the issue's tolerances). Both sides do the same arithmetic in a different order (Eigen
 against numpy/LAPACK, one Householder QR against LAPACK's gels for the DLS inverse), so they
 differ by round-off, ~1e-16 relative per operation; a closed loop over 2 s grows that to
-~1e-15 m in poses and ~1e-12 relative in torques here (measured), far below the tolerance.
+~1e-14 m in poses and ~1e-12 relative in torques here (measured: ``python
+tests/test_compiled.py`` prints the largest of each kind), far below the tolerance.
 
 The agreement matrix, chosen for the suite's time budget (the Python backend costs ~0.4 ms a
 step at 1 ms, ~0.5 ms at 0.1 ms):
@@ -48,6 +49,8 @@ RTOL_PARAM = 1e-9  # of each parameter's scale (max |a_true| of its body, at lea
 RTOL_TAU = 1e-9  # of the largest torque of the run
 #: the keys compared and how (run-file arrays)
 POSE_KEYS = ("base_pose", "ee_pose", "phi")
+#: controller options without the null-space term
+NO_NULLSPACE = {"nullspace_gain": 0.0, "centering_gain": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +60,7 @@ def practical():
 
 @pytest.fixture(scope="module")
 def panda():
-    robot = build_panda_chaser()
-    # a start away from the panda's joint limits and singularities
-    phi0 = np.array([0.0, -0.5, 0.0, -2.2, 0.0, 1.9, 0.8])  # [rad]
-    return practical_scenario(robot=robot).replace(name="panda", phi0=phi0)
+    return _panda_scenario()
 
 
 def deviations(a, b) -> dict[str, float]:
@@ -159,7 +159,7 @@ def test_controller_evaluation_agrees(practical, rng, reading, adapt, nullspace)
     solves of a 6x13 system and 20x13 products: 1e-10 relative)."""
     options = {"reading": reading, "adapt": adapt}
     if not nullspace:
-        options |= {"nullspace_gain": 0.0, "centering_gain": 0.0}
+        options |= NO_NULLSPACE
     ctrl = practical.controller(**options)
     core = compiled.make_controller(ctrl)
     traj = practical.trajectory()
@@ -199,7 +199,7 @@ def test_trajectory_agrees(practical) -> None:
 def test_practical_runs_agree(practical, mode, reading, adapt, nullspace) -> None:
     options = {"reading": reading, "adapt": adapt}
     if not nullspace:
-        options |= {"nullspace_gain": 0.0, "centering_gain": 0.0}
+        options |= NO_NULLSPACE
     assert_runs_agree(practical, options, duration=2.0, mode=mode)
 
 
@@ -360,3 +360,36 @@ def test_absurd_durations_are_one_line_errors(practical, duration) -> None:
     """More rows or steps than the core can count: a ConfigError, not a crash."""
     with pytest.raises(ConfigError, match=r"too many rows|more than the compiled core runs"):
         simulate(practical, duration=duration, backend="compiled")
+
+
+def _panda_scenario():
+    robot = build_panda_chaser()
+    # a start away from the panda's joint limits and singularities
+    phi0 = np.array([0.0, -0.5, 0.0, -2.2, 0.0, 1.9, 0.8])  # [rad]
+    return practical_scenario(robot=robot).replace(name="panda", phi0=phi0)
+
+
+def largest_deviations() -> dict[str, float]:
+    """The agreement matrix of this module, run once: the largest deviation of each kind."""
+    import itertools
+
+    worst: dict[str, float] = {}
+    runs = [
+        (practical_scenario(), {"reading": r, "adapt": a, **({} if ns else NO_NULLSPACE)}, m)
+        for m, r, a, ns in itertools.product(
+            ("continuous", "sampled"), ("exact", "printed"), (True, False), (True, False)
+        )
+    ]
+    runs += [(paper_scenario(), {"reading": r, "adapt": a}, "continuous")
+             for r, a in itertools.product(("exact", "printed"), (True, False))]  # fmt: skip
+    runs += [(_panda_scenario(), {"adapt": True}, m) for m in ("continuous", "sampled")]
+    for sc, options, mode in runs:
+        for key, value in assert_runs_agree(sc, options, duration=2.0, mode=mode).items():
+            worst[key] = max(worst.get(key, 0.0), value)
+    return worst
+
+
+if __name__ == "__main__":
+    # python tests/test_compiled.py: the measured agreement quoted in docs/performance.md
+    for key, value in largest_deviations().items():
+        print(f"{key:>10}  {value:.2g}")
