@@ -23,6 +23,7 @@ from .scenarios import Scenario
 from .simulation import (
     SimulationResult,
     check_recording,
+    check_run,
     resolve_settings,
     row_spacing,
     simulate,
@@ -92,7 +93,6 @@ def run_comparison(
     )
     spacing = row_spacing(scenario, dt, mode, rate, settings.get("record_dt"))
     check_recording(duration, spacing or (dt if rate is None else 1.0 / rate))
-    out = prepare_output(out, force)
     labels = [
         k
         for k in scenario.runs
@@ -102,16 +102,24 @@ def run_comparison(
     ]
     if not labels:
         raise ConfigError(f"--adapt {adapt}: scenario {scenario.name!r} has no such run")
+    # every run's controller, sensing and backend checked before anything is written
+    controllers = {label: scenario.make_controller(label, rate) for label in labels}
+    for controller in controllers.values():
+        check_run(scenario, controller, mode=mode, backend=settings.get("backend", "auto"))
+    out = prepare_output(out, force)
     (out / "robot.urdf").write_text(scenario.true_urdf_xml(), encoding="utf-8")
     results: dict[str, SimulationResult] = {}
     t0 = time.perf_counter()
     for label in labels:
         if log:
             log(f"simulating {label} ...")
-        controller = scenario.make_controller(label, rate)
         extra = {**user_metadata, "run": label}
         res = simulate(
-            scenario, controller=controller, progress=progress, extra_metadata=extra, **settings
+            scenario,
+            controller=controllers[label],
+            progress=progress,
+            extra_metadata=extra,
+            **settings,
         )
         (out / label).mkdir(exist_ok=True)
         save_run(out / label / RUN_FILE_NAME, res.run)

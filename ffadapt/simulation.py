@@ -51,6 +51,35 @@ __all__ = [
 ]
 
 
+def check_run(
+    scenario: Scenario,
+    controller: Controller,
+    *,
+    mode: str,
+    backend: str = "auto",
+    trajectory: object = None,
+) -> str:
+    """Refuse, before anything is simulated, a run that :func:`simulate` would refuse.
+
+    The scenario's sensor and actuator models against the mode, and the backend against
+    the controller, trajectory and models (:func:`ffadapt.compiled.resolve_backend`).
+
+    Returns:
+        The backend that would run it (``"compiled"`` or ``"python"``).
+
+    Raises:
+        ConfigError: the models need sampled mode, or the backend cannot run this loop.
+        BackendUnavailable: ``"compiled"`` where the core is not built.
+    """
+    from .compiled import resolve_backend
+    from .simulator import check_sensing
+
+    check_sensing(mode, scenario.sensors, scenario.actuators)
+    if trajectory is None:
+        trajectory = scenario.trajectory()
+    return resolve_backend(backend, controller, trajectory, scenario.sensors, scenario.actuators)
+
+
 def simulate(
     scenario: Scenario,
     adapt: bool = True,
@@ -108,7 +137,7 @@ def simulate(
         BackendUnavailable: ``"compiled"`` where the core is not built.
     """
     from . import __version__
-    from .compiled import CompiledSimulator, resolve_backend
+    from .compiled import CompiledSimulator
     from .metrics import summarize
     from .runfile import Run
     from .scenarios import Scenario
@@ -123,7 +152,7 @@ def simulate(
     record_dt = row_spacing(scenario, dt, mode, control_rate, record_dt)
     sensors, actuators, sensor_seed = scenario.sensors, scenario.actuators, scenario.sensor_seed
     trajectory = scenario.trajectory()
-    backend = resolve_backend(backend, ctrl, trajectory, sensors, actuators)
+    backend = check_run(scenario, ctrl, mode=mode, backend=backend, trajectory=trajectory)
     options: dict[str, Any] = {"dt": dt, "mode": mode, "control_rate": control_rate,
                                "record_dt": record_dt, "a_true": scenario.a_true,
                                "check_limits": check_limits}  # fmt: skip

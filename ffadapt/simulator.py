@@ -90,6 +90,17 @@ class SimulationResult:
     metrics: dict[str, float] = field(default_factory=dict)
 
 
+def check_sensing(mode: str, sensors: SensorNoise | None, actuators: ActuatorModel | None) -> None:
+    """Refuse a sensor model, actuator noise or lag outside sampled mode (ConfigError)."""
+    if sensors is not None and mode != "sampled":
+        raise ConfigError(
+            f"a sensor model needs sampled mode (the controller measures once per sample), "
+            f"not {mode}"
+        )
+    if actuators is not None and actuators.sampled_only and mode != "sampled":
+        raise ConfigError(f"actuator torque noise and lag need sampled mode, not {mode}")
+
+
 class Simulator:
     """Closed loop of a plant (true parameters) and a controller.
 
@@ -144,12 +155,7 @@ class Simulator:
             check_type(sensors, SensorNoise, "sensors")
         if actuators is not None:
             check_type(actuators, ActuatorModel, "actuators")
-        if sensors is not None and mode != "sampled":
-            raise ConfigError(
-                "a sensor model needs sampled mode (the controller measures once per sample)"
-            )
-        if actuators is not None and actuators.sampled_only and mode != "sampled":
-            raise ConfigError("actuator torque noise and lag need sampled mode")
+        check_sensing(mode, sensors, actuators)
         self.sensors: SensorModel | None = None
         if sensors is not None:
             # sampled mode, whose positive control rate check_settings has made sure of

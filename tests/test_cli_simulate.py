@@ -86,6 +86,9 @@ def test_existing_output_needs_force(tmp_path: Path, capsys: pytest.CaptureFixtu
         # the recording would need 1e11 rows (it used to fail allocating 745 GiB after
         # robot.urdf was written)
         (["--duration", "1e9"], "would record 1e+11 rows"),
+        # a scenario with a sensor model, asked for continuous mode: refused before the
+        # first run, not after robot.urdf was written
+        (["--scenario", "paper-noisy", "--mode", "continuous"], "sensor model needs sampled"),
     ],
 )
 def test_bad_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv, words) -> None:
@@ -159,3 +162,24 @@ def test_an_interrupted_run_is_kept(tmp_path: Path, sig: str, code: int) -> None
     run = load_run(out / "adaptive" / "trajectory.npz")
     assert not run.complete and run.stop_reason == "interrupted" and 0 < run.t[-1] < 32
     assert (out / "summary.json").is_file() and (out / "fig5_error.png").is_file()
+
+
+def test_paper_noisy_writes_one_run_per_controller(tmp_path: Path) -> None:
+    """paper-noisy: adaptive/, acceleration_based/ and non_adaptive/, each in summary.json
+    with the same metrics, its saturated-sample count and what the controller measured."""
+    out = tmp_path / "noisy"
+    assert main(["simulate", "--scenario", "paper-noisy", "--duration", "0.1", "--quiet",
+                 "--out", str(out)]) == 0  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=_no_constants)
+    labels = ("adaptive", "acceleration_based", "non_adaptive")
+    assert tuple(summary["runs"]) == labels
+    for label in labels:
+        run = load_run(out / label / "trajectory.npz")
+        entry = summary["runs"][label]
+        assert run.metadata["controller"] == (
+            "AccelerationBasedController" if label == "acceleration_based" else "AdaptiveController"
+        )
+        assert entry["saturated_samples"] == run.metadata["saturated_samples"] == 0
+        assert entry["final_second_rms_position_error"] > 0
+        assert run.phi_measured is not None and run.tau_commanded is not None
+        assert not np.array_equal(run.phi_measured, run.phi)  # noisy encoders
