@@ -26,8 +26,8 @@ import yourdfpy
 
 from . import urdf as U
 from ._capture import native_stderr
-from .exceptions import ModelError, StateError, URDFError
-from .validation import brief, check_vector
+from .exceptions import ModelError, URDFError
+from .validation import brief, check_unit_quaternion, check_vector
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
@@ -390,7 +390,5 @@ _check_vec = check_vector
 
 def _check_pose(pose: np.ndarray, name: str, tol: float = 1e-6) -> np.ndarray:
     p = check_vector(pose, 7, name)
-    nq = np.linalg.norm(p[3:])
-    if abs(nq - 1.0) > tol:
-        raise StateError(name, f"quaternion (x y z w) has norm {nq:.6g}, expected 1")
+    check_unit_quaternion(p[3:], name, tol)
     return p

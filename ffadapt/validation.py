@@ -41,6 +41,17 @@ def check_vector(x: object, size: int, name: str) -> np.ndarray:
     return a
 
 
+def check_unit_quaternion(x: np.ndarray, name: str, tol: float = 1e-6) -> None:
+    """Refuse a quaternion whose norm is not 1 within ``tol``.
+
+    Raises:
+        StateError: ``| |x| - 1 | > tol``.
+    """
+    nq = float(np.sqrt(x @ x))
+    if abs(nq - 1.0) > tol:
+        raise StateError(name, f"quaternion has norm {nq:.8g}, expected 1 (tolerance {tol})")
+
+
 def finite_or_null(x: Any) -> Any:
     """``x`` ready for ``json.dumps(..., allow_nan=False)``, non-finite floats as ``None``.
 

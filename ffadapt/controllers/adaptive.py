@@ -38,29 +38,10 @@ from ..gains import Gains
 from ..model import FreeFloatingRobot
 from ..orientation import orientation_error, orientation_error_rate
 from ..regressor import Regressor
-from ..validation import check_type, real
+from ..validation import check_type, check_unit_quaternion, check_vector, real
 from .base import Controller, ControlOutput, Measurement, Reference
 
 READINGS = ("exact", "printed")
-
-
-def _check(x: np.ndarray, size: int, name: str) -> np.ndarray:
-    """``x`` as a float array of shape ``(size,)`` with finite entries."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise StateError(name, f"not a vector of numbers ({type(x).__name__})") from e
-    if a.shape != (size,):
-        raise StateError(name, f"shape {a.shape} but expected ({size},)")
-    if not np.isfinite(a).all():
-        raise StateError(name, "non-finite entry")
-    return a
-
-
-def _check_quat(x: np.ndarray, name: str, tol: float = 1e-6) -> None:
-    nq = float(np.sqrt(x @ x))
-    if abs(nq - 1.0) > tol:
-        raise StateError(name, f"quaternion has norm {nq:.8g}, expected 1 (tolerance {tol})")
 
 
 def _blockwise(M: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -129,7 +110,7 @@ class AdaptiveController(Controller):
                 f"the robot has n={self.n}, p={self.p}"
             )
         self.gains = gains
-        self.a_hat0 = _check(a_hat0, self.p, "a_hat0").copy()
+        self.a_hat0 = check_vector(a_hat0, self.p, "a_hat0").copy()
         self.adapt = bool(adapt)
         self.reading = reading
         self.dls_damping = float(dls_damping)
@@ -195,7 +176,7 @@ class AdaptiveController(Controller):
         """
         p = self.p
         q, v = self._measured(measurement)
-        state = _check(state, self.state_size(), "state")
+        state = check_vector(state, self.state_size(), "state")
         a_hat = state[:p]
         phidot = v[6:]
 
@@ -259,9 +240,9 @@ class AdaptiveController(Controller):
     def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
         if not isinstance(m, Measurement):
             raise StateError("measurement", f"expected a Measurement, got {type(m).__name__}")
-        q = _check(m.q, 7 + self.n, "measurement.q")
-        v = _check(m.v, 6 + self.n, "measurement.v")
-        _check_quat(q[3:7], "measurement.q[3:7]")
+        q = check_vector(m.q, 7 + self.n, "measurement.q")
+        v = check_vector(m.v, 6 + self.n, "measurement.v")
+        check_unit_quaternion(q[3:7], "measurement.q[3:7]")
         return q, v
 
     def _Lambda_q_inverted(self) -> np.ndarray:
@@ -292,10 +273,10 @@ class AdaptiveController(Controller):
         """
         if not isinstance(ref, Reference):
             raise StateError("reference", f"expected a Reference, got {type(ref).__name__}")
-        pose_d = _check(ref.pose, 7, "reference.pose")
-        _check_quat(pose_d[3:], "reference.pose[3:7]")
-        twist_d = _check(ref.twist, 6, "reference.twist")
-        accel_d = _check(ref.accel, 6, "reference.accel")
+        pose_d = check_vector(ref.pose, 7, "reference.pose")
+        check_unit_quaternion(pose_d[3:], "reference.pose[3:7]")
+        twist_d = check_vector(ref.twist, 6, "reference.twist")
+        accel_d = check_vector(ref.accel, 6, "reference.accel")
         K_v, Lambda = self.gains.K_v, self.gains.Lambda
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         xdot_w = _blockwise(R, v[:6])  # world-frame velocity of the origin, angular velocity
