@@ -108,6 +108,7 @@ class _Raising(Exception):
         ("short_tau", "controller_error", "controller returned tau of shape (5,)"),
         ("long_state", "controller_error", "state_derivative of shape (29,)"),
         ("nan_tau", "non_finite", "controller returned a non-finite torque at t = 0.05 s"),
+        ("singular", "singularity", "stopped at t = 0.05 s: H_em_hat is rank deficient"),
     ],
 )
 def test_a_misbehaving_controller_stops_the_run_and_keeps_it(
@@ -117,6 +118,7 @@ def test_a_misbehaving_controller_stops_the_run_and_keeps_it(
     ends the run at that instant with the category and a message naming it; the rows
     simulated until then are kept in a valid run."""
     from ffadapt.controllers import AdaptiveController, ControlOutput
+    from ffadapt.exceptions import SingularityError
 
     class Faulty(AdaptiveController):
         def compute(self, measurement, reference, state):
@@ -129,6 +131,8 @@ def test_a_misbehaving_controller_stops_the_run_and_keeps_it(
                 return ControlOutput(out.tau[:5], out.state_derivative)
             if misbehaviour == "long_state":
                 return ControlOutput(out.tau, np.zeros(29))
+            if misbehaviour == "singular":  # what the exact pseudo-inverse raises
+                raise SingularityError("H_em_hat is rank deficient (singular values ...)")
             return ControlOutput(np.full(7, np.nan), out.state_derivative)
 
     ctrl = Faulty(scenario.robot, scenario.gains, scenario.a_nominal, regressor=scenario.regressor)
@@ -192,7 +196,7 @@ def non_adaptive_run(scenario):
 def test_adaptation_beats_no_adaptation(scenario, non_adaptive_run) -> None:
     """Default scenario and duration, paper's Γ⁻¹, the same start: adaptation lowers the
     final-second RMS position error (measured 5.92 mm against 21.5 mm, 3.6x, with the scene
-    of docs/modelling.md). The issue's 10x goal is not reached with Γ⁻¹ as printed in 32 s;
+    of docs/modelling.md). A 10x improvement is not reached with Γ⁻¹ as printed in 32 s;
     the next test asks for it with ten times faster adaptation."""
     adaptive = simulate(scenario, adapt=True)
     assert adaptive.complete, adaptive.message

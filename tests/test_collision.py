@@ -278,6 +278,22 @@ def test_a_clear_run_logs_no_overlap_and_reports_its_clearance(tmp_path: Path) -
         assert entry["min_clearance_m"] >= 0.02 and len(entry["min_clearance_pair"]) == 2
 
 
+@pytest.mark.slow
+def test_the_default_comparison_keeps_two_centimetres_over_the_whole_run() -> None:
+    """The scene's promise (docs/modelling.md): both runs of the default ``ffadapt
+    simulate`` (practical, 32 s) keep every pair of non-neighbouring bodies at least 2 cm
+    apart in every recorded row (measured 5.7 cm), and finish."""
+    from ffadapt.scenarios import practical_scenario
+    from ffadapt.simulation import simulate
+
+    sc = practical_scenario()
+    for adapt in (True, False):
+        res = simulate(sc, adapt=adapt)
+        assert res.complete, res.message
+        assert res.run.t[-1] == pytest.approx(sc.duration)
+        assert np.nanmin(res.run.clearance) >= 0.02, res.metadata["min_clearance"]
+
+
 def test_a_run_of_a_robot_whose_meshes_do_not_load_keeps_going_without_clearance(
     tmp_path: Path,
 ) -> None:

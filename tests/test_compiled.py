@@ -3,10 +3,10 @@
 Each compiled piece is compared with its Python specification: the regressor and the
 controller at random states, then whole closed-loop runs, whose run files must agree to
 1e-9 m / rad in poses and joint angles and 1e-9 relative in parameter estimates and torques
-(the issue's tolerances). Both sides do the same arithmetic in a different order (Eigen
-against numpy/LAPACK, one Householder QR against LAPACK's gels for the DLS inverse), so they
-differ by round-off, ~1e-16 relative per operation; a closed loop over 2 s grows that to
-~1e-14 m in poses and ~1e-12 relative in torques here (measured: ``python
+(the project's tolerances, docs/performance.md). Both sides do the same arithmetic in a
+different order (Eigen against numpy/LAPACK, one Householder QR against LAPACK's gels for
+the DLS inverse), so they differ by round-off, ~1e-16 relative per operation; a closed loop
+over 2 s grows that to ~1e-14 m in poses and ~1e-12 relative in torques here (measured: ``python
 tests/test_compiled.py`` prints the largest of each kind), far below the tolerance.
 
 The agreement matrix, chosen for the suite's time budget (the Python backend costs ~0.4 ms a
@@ -294,6 +294,58 @@ def test_a_subclass_runs_on_python_and_is_refused_by_compiled(practical) -> None
     assert simulate(practical, controller=ctrl, duration=0.05).metadata["backend"] == "python"
     with pytest.raises(ConfigError, match="backend 'compiled' runs AdaptiveController"):
         simulate(practical, controller=ctrl, duration=0.05, backend="compiled")
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_dense_and_non_uniform_gains_agree(practical, mode) -> None:
+    """Λ_q non-uniform and coupled (its URDF order matters), Γ⁻¹ with off-diagonal
+    entries: the core's dense products (a diagonal gain takes a diagonal path) and its
+    reversal of Λ_q into the inverted chain's order agree with the reference."""
+    from ffadapt.gains import Gains
+
+    g = practical.gains
+    n, p = g.n, g.Gamma_inv.shape[0]
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(n, n))
+    Lambda_q = np.diag(np.linspace(0.5, 4.0, n)) + 0.05 * (A @ A.T)  # symmetric positive
+    d = np.sqrt(np.diag(g.Gamma_inv))
+    B = rng.normal(size=(p, p))
+    coupling = 0.1 * (B @ B.T) / p  # small against the unit diagonal
+    Gamma_inv = np.diag(d) @ (np.eye(p) + coupling) @ np.diag(d)
+    gains = Gains(g.K_v, g.Lambda, Lambda_q, Gamma_inv, name="dense", n=n)
+    assert_runs_agree(practical.replace(gains=gains), {}, duration=1.0, mode=mode)
+
+
+@pytest.mark.parametrize("model", ["sensors", "actuators", "excitation"])
+def test_models_the_core_lacks_are_refused_and_auto_falls_back(practical, model) -> None:
+    """Sensors, actuators and an excited circle run on Python: ``compiled`` refuses them in
+    one line, ``auto`` takes Python."""
+    from ffadapt.actuators import ActuatorModel
+    from ffadapt.scenarios import PAPER_EXCITATION
+    from ffadapt.sensors import SensorNoise
+
+    changes = {
+        "sensors": {"sensors": SensorNoise.servicer(), "mode": "sampled", "control_rate": 1e3},
+        "actuators": {"actuators": ActuatorModel(saturate=True)},
+        "excitation": {"circle": {**practical.circle, "excitation": PAPER_EXCITATION}},
+    }[model]
+    sc = practical.replace(**changes)
+    words = {"sensors": "no sensor model", "actuators": "no actuator model",
+             "excitation": "no excitation"}[model]  # fmt: skip
+    with pytest.raises(ConfigError, match=words) as info:
+        simulate(sc, duration=0.02, backend="compiled")
+    assert "\n" not in str(info.value)
+    assert simulate(sc, duration=0.02).metadata["backend"] == "python"
+
+
+def test_cli_compiled_refusal_writes_nothing(tmp_path: Path, capsys) -> None:
+    """paper-noisy asked of the compiled core: one line, exit code 2, no output directory."""
+    out = tmp_path / "noisy"
+    assert main(["simulate", "--scenario", "paper-noisy", "--backend", "compiled",
+                 "--out", str(out), "--quiet"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no sensor model" in err, err
+    assert not out.exists()
 
 
 def test_unknown_backend_is_refused(practical) -> None:

@@ -87,3 +87,17 @@ def test_excitation_measure_sees_which_directions_are_excited() -> None:
     scaled = rich * np.array([10.0, 1.0])
     m2 = excitation_measure(t, scaled, np.array([0.1, 1.0]), window=2.0)
     np.testing.assert_allclose(m2, m, rtol=1e-12, equal_nan=True)
+
+
+def test_paper_excited_excites_more_than_the_plain_circle() -> None:
+    """The excitation of ``paper-excited`` raises the windowed Gram measure of the
+    regressor along the run: over 6 s from the same start, its largest value is ten times
+    the plain circle's (measured 29 times: 9.7e-5 against 3.4e-6)."""
+    from ffadapt.scenarios import get_scenario
+    from ffadapt.simulation import simulate
+
+    measures = {
+        name: np.nanmax(simulate(get_scenario(name), duration=6.0).run.excitation)
+        for name in ("practical", "paper-excited")
+    }
+    assert measures["paper-excited"] > 10 * measures["practical"], measures

@@ -1,4 +1,4 @@
-"""Sensors, actuators and the acceleration-based rival (issue "realistic sensing"): what a
+"""Sensors, actuators and the acceleration-based rival (docs/studies.md): what a
 controller measures, what the joints apply, and the estimator that needs accelerations.
 
 Statistical checks use enough samples that the stated tolerance is several standard errors
@@ -231,3 +231,31 @@ def test_acceleration_based_rival_identifies_the_parameters_with_exact_measureme
         assert est[body]["mass"] == pytest.approx(true[body]["mass"], rel=0.01), body
     np.testing.assert_allclose(est["target"]["com"], true["target"]["com"], atol=3e-3)  # [m]
     np.testing.assert_allclose(est["target"]["inertia"], true["target"]["inertia"], atol=0.5)
+
+
+def test_saturated_samples_are_counted_into_the_summary(practical, tmp_path) -> None:
+    """With every effort limit at 1 mN m (the start's commands reach 39 mN m) the commands
+    clip from the first samples: the applied torque is the clipped command, and
+    summary.json and the run file count the samples with a clipped joint."""
+    import dataclasses
+    import json
+
+    from ffadapt.comparison import run_comparison
+
+    LIMIT = 1e-3  # [N m]
+    robot = practical.robot
+    limits = robot.limits
+    object.__setattr__(robot, "limits", dataclasses.replace(limits, effort=np.full(robot.n, LIMIT)))
+    try:
+        sc = practical.replace(actuators=ActuatorModel(saturate=True))
+        results = run_comparison(sc, tmp_path / "o", adapt="on", duration=0.05, record_dt=PERIOD)
+    finally:
+        object.__setattr__(robot, "limits", limits)
+    run = results["adaptive"].run
+    np.testing.assert_array_equal(run.tau, np.clip(run.tau_commanded, -LIMIT, LIMIT))
+    clipped = int(np.sum(np.any(np.abs(run.tau_commanded) > LIMIT, axis=1)))
+    assert clipped > 40  # of the 51 rows (a row per sample): the premise
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    count = summary["runs"]["adaptive"]["saturated_samples"]
+    # the last row's command is recorded but not applied within the run: 50 or 51 counted
+    assert count == run.metadata["saturated_samples"] and clipped - 1 <= count <= clipped
