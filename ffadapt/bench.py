@@ -30,7 +30,7 @@ with its floors timed in a C++ loop in the same run (the same Pinocchio calls, n
 between), and the Python reference with its floors timed from Python. The compiled figures
 are the JSON's top-level keys, the Python ones the same keys under ``"python"``.
 
-Targets (issue "A compiled closed-loop core"), for the compiled backend: controller <= 1.5 x
+Targets, for the compiled backend: controller <= 1.5 x
 its floor; continuous RK4 step <= 1.3 x (4 x (controller floor + plant floor)); real time x 20
 continuous and x 40 sampled at 1 kHz. The Python reference keeps its earlier targets (2 x,
 1.5 x, x 10 sampled).
@@ -61,7 +61,7 @@ TARGETS = (
     ("realtime_factor_continuous", ">=", 20.0),
     ("realtime_factor_sampled_1khz", ">=", 40.0),
 )
-#: the Python reference's targets (the earlier issue "Performance")
+#: the Python reference's targets (those of the pure-Python hot path)
 PYTHON_TARGETS = (
     ("controller_floor_ratio", "<=", 2.0),
     ("rk4_continuous_floor_ratio", "<=", 1.5),

@@ -86,7 +86,7 @@ class Gains:
 
         K_v = diag(20, 20, 20, 3000, 3000, 3000), Λ = 0.3 I, Λ_q = 0.2 I, the paper's Γ⁻¹. The
         orientation entries of K_v (0.33 ms time constant) need an integration step of about
-        0.1 ms (README, "Gains and step").
+        0.1 ms (docs/controller.md, "Gains and step").
         """
         return cls(
             K_v=np.array([20.0, 20.0, 20.0, 3000.0, 3000.0, 3000.0]),
@@ -99,12 +99,12 @@ class Gains:
 
     @classmethod
     def practical(cls, n: int = 7, K_o: float = 20.0, feedback_scale: float = 10.0) -> Gains:
-        """The gains of the ``paper`` scenario: §IV's, made realisable at a 1 ms step.
+        """The gains of the ``practical`` scenario: §IV's, made realisable at a 1 ms step.
 
         The paper's K_v with its orientation entries lowered to ``K_o`` [1/s] (default 20, as
         the position entries), so that a 1 ms step and a 1 kHz controller can realise them,
         and Λ, Λ_q ``feedback_scale`` (default 10) times the paper's 0.3 and 0.2; Γ⁻¹ as
-        printed. README "Gains and step" says why.
+        printed. docs/controller.md, "Gains and step", says why.
         """
         g = cls.paper(n)
         return cls(

@@ -74,7 +74,7 @@ class Scenario:
         control_rate: [Hz] (sampled mode). record_dt: spacing of recorded rows [s].
         reading: controller reading ("exact" or "printed"). dls_damping: [kg m].
         nullspace_gain, centering_gain: the controller's null-space term (K_n [1/s], K_c
-            [rad^2/s]; README "The controller").
+            [rad^2/s]; docs/controller.md).
         sensors, sensor_seed: what the controller measures (:class:`~ffadapt.sensors.SensorNoise`,
             sampled mode) and the noise's seed; None: the exact state.
         actuators: between command and applied torque

@@ -23,7 +23,8 @@ order (per sample: position, attitude, linear and angular velocity, joint angles
 rates, then the bias increments).
 
 Default levels (:meth:`SensorNoise.servicer`) are typical of the sensors of an on-orbit
-servicer; they are representative figures, not one product's datasheet:
+servicer; they are representative figures of each sensor class, not one product's datasheet
+(docs/studies.md gives where they come from):
 
 ================================  ==========  =============================================
 quantity                          1 σ         typical of
@@ -36,8 +37,8 @@ end-effector linear velocity      1 mm/s      filtered differences of the pose e
 end-effector angular velocity     1e-4 rad/s  a fibre-optic gyro of angle random walk
                                               0.01 deg/sqrt(h) (2.9e-6 rad/sqrt(s)) sampled
                                               at 1 kHz (σ = ARW sqrt(1 kHz))
-gyro bias random walk             1e-6        bias instability of tactical-grade gyros
-                                  rad/s/√s    (about 0.1 deg/h drifting over minutes)
+gyro bias random walk             1e-6        a tactical-grade gyro's bias: it walks to
+                                  rad/s/√s    5.7e-6 rad/s = 1.2 deg/h (1 σ) in 32 s
 joint angle                       1e-5 rad    absolute joint encoders of 18-20 bits
                                               (2.4e-5 to 6e-6 rad per count)
 encoder counts per revolution     2^18        (quantisation 2.4e-5 rad)

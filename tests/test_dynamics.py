@@ -239,8 +239,8 @@ def test_free_motion_conserves_momentum_and_energy(
             f"{robot.name} {key}: relative drift linear {drift_lin:.2e}, "
             f"angular {drift_ang:.2e}, energy {drift_e:.2e}; peak joint rate {peak:.2f}"
         )
-        # the issue's bound; RK4's dt^4 truncation and 1000 steps of round-off: measured
-        # at most 7e-14 (momenta) and 3e-14 (energy)
+        # the bound asked of the integrator; RK4's dt^4 truncation and 1000 steps of
+        # round-off: measured at most 7e-14 (momenta) and 3e-14 (energy)
         assert drift_lin < 1e-9
         assert drift_ang < 1e-9
         assert drift_e < 1e-9
