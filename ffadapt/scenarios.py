@@ -474,6 +474,9 @@ def get_scenario(name: str = "paper", **options: object) -> Scenario:
     """A named scenario (see :data:`SCENARIOS`)."""
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ConfigError(f"unknown scenario {brief(name)}; known: {sorted(SCENARIOS)}")
+    seed = options.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ConfigError(f"seed = {brief(seed)}: expected a whole number >= 0")
     try:
         return SCENARIOS[name](**options)
     except TypeError as e:  # an option the factory does not take

@@ -24,19 +24,41 @@ MODES = ("continuous", "sampled")
 MAX_RECORDED_ROWS = 2_000_000
 
 
+#: the most integration steps a run takes, and the most steps between two control samples or
+#: two recorded rows (a run of 1e12 steps would take weeks; ratios beyond this are typing
+#: errors such as --dt 1e-310, and overflow the integer counts)
+MAX_STEPS = 10**12
+
+
+def _count(ratio: float, what: str) -> int:
+    """``round(ratio)`` for a count of steps or rows.
+
+    Refused when it is not finite or above :data:`MAX_STEPS`.
+    """
+    if not (math.isfinite(ratio) and ratio <= MAX_STEPS):
+        raise ConfigError(f"{what} is {ratio:.3g} steps; at most {MAX_STEPS:.0e}")
+    return round(ratio)
+
+
 def check_recording(duration: float, row_spacing: float) -> int:
     """The number of rows a run of ``duration`` seconds records every ``row_spacing`` seconds.
 
     Refused with a :class:`ConfigError` above :data:`MAX_RECORDED_ROWS` (before anything is
-    allocated or written).
+    allocated or written), and below two rows (the start only).
     """
-    rows = math.floor(duration / row_spacing + 1e-9) + 1
+    ratio = duration / row_spacing
+    rows: float = math.floor(ratio + 1e-9) + 1 if math.isfinite(ratio) else math.inf
     if rows > MAX_RECORDED_ROWS:
         raise ConfigError(
             f"duration {duration:g} s with a row every {row_spacing:g} s would record {rows:.3g} "
             f"rows; at most {MAX_RECORDED_ROWS:.3g}: shorten the run or record less often"
         )
-    return rows
+    if rows < 2:  # the start only: nothing to plot or measure
+        raise ConfigError(
+            f"duration {duration:g} s with a row every {row_spacing:g} s records the start "
+            f"only; run at least {row_spacing:g} s or record more often"
+        )
+    return int(rows)
 
 
 def check_settings(
@@ -57,17 +79,23 @@ def check_settings(
     if duration is not None:
         if not (np.isfinite(duration) and duration > 0):
             raise ConfigError(f"duration must be a positive number of seconds, got {duration}")
-        if round(duration / dt) < 1:
+        if _count(duration / dt, f"duration {duration:g} s with dt = {dt:g} s") < 1:
             raise ConfigError(f"duration {duration:g} s is shorter than one step dt = {dt:g} s")
     if mode == "continuous":
         return 1
     if control_rate is None or not (np.isfinite(control_rate) and control_rate > 0):
         raise ConfigError(f"sampled mode needs a positive control rate [Hz], got {control_rate}")
     ratio = 1.0 / (control_rate * dt)
+    _count(ratio, f"the control period 1/{control_rate:g} Hz with dt = {dt:g} s")
     if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
         raise ConfigError(
             f"control period 1/{control_rate:g} Hz = {1 / control_rate:g} s is not a whole "
             f"number of steps dt = {dt:g} s"
+        )
+    if duration is not None and duration < (1.0 - 1e-9) / control_rate:
+        raise ConfigError(
+            f"duration {duration:g} s is shorter than one control period "
+            f"1/{control_rate:g} Hz = {1 / control_rate:g} s"
         )
     return round(ratio)
 
@@ -84,6 +112,7 @@ def record_every(record_dt: float | None, base: float) -> int:
     if not (math.isfinite(record_dt) and record_dt > 0):
         raise ConfigError(f"record_dt = {record_dt:g} s must be a positive number")
     r = record_dt / base
+    _count(r, f"record_dt = {record_dt:g} s with a control period of {base:g} s")
     if abs(r - round(r)) > 1e-6 * max(1.0, r) or round(r) < 1:
         raise ConfigError(f"record_dt = {record_dt:g} s is not a multiple of {base:g} s")
     return round(r)
@@ -98,7 +127,7 @@ def row_spacing(
     one); else None (a row every control sample).
     """
     if record_dt is None and mode == "continuous" and scenario.record_dt is not None:
-        record_dt = dt * max(1, round(scenario.record_dt / dt))
+        record_dt = dt * max(1, _count(scenario.record_dt / dt, f"record_dt with dt = {dt:g} s"))
     return record_dt
 
 

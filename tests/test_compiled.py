@@ -410,7 +410,7 @@ def test_cli_backends_give_the_same_numbers(tmp_path: Path) -> None:
 @pytest.mark.parametrize("duration", [1e12, 1e300])  # [s]
 def test_absurd_durations_are_one_line_errors(practical, duration) -> None:
     """More rows or steps than the core can count: a ConfigError, not a crash."""
-    with pytest.raises(ConfigError, match=r"too many rows|more than the compiled core runs"):
+    with pytest.raises(ConfigError, match=r"too many rows|compiled core runs|steps; at most"):
         simulate(practical, duration=duration, backend="compiled")
 
 
