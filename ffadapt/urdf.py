@@ -24,6 +24,7 @@ import yourdfpy
 from yourdfpy import urdf as ud
 
 from .exceptions import ModelError, URDFError
+from .validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS
 
 #: joint types that carry one coordinate
 MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
@@ -177,6 +178,8 @@ def validate_structure(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
     for j in robot.joints:
         if j.origin is not None and not np.all(np.isfinite(np.asarray(j.origin, dtype=float))):
             raise URDFError(name, f"joint {j.name!r} has a non-finite origin")
+        if j.origin is not None and np.max(np.abs(np.asarray(j.origin)[:3, 3])) > MAX_LENGTH:
+            raise URDFError(name, f"joint {j.name!r} origin is over {MAX_LENGTH:g} m away")
         if j.type not in MOVABLE_TYPES:
             continue
         if j.axis is not None:
@@ -248,8 +251,17 @@ def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
             continue  # an all-zero <inertial> is the usual way of writing "massless" (panda)
         if not np.isfinite(mass) or mass <= 0.0:
             raise URDFError(name, f"link {link.name!r} has non-positive mass {mass}")
+        if mass > MAX_MASS:
+            raise URDFError(name, f"link {link.name!r} mass {mass:g} kg is above {MAX_MASS:g} kg")
         if not np.all(np.isfinite(inertia)):
             raise URDFError(name, f"link {link.name!r} has a non-finite inertia")
+        if np.max(np.abs(inertia)) > MAX_INERTIA:
+            raise URDFError(name, f"link {link.name!r} inertia is above {MAX_INERTIA:g} kg m^2")
+        com = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin)
+        if np.max(np.abs(com[:3, 3])) > MAX_LENGTH:
+            raise URDFError(
+                name, f"link {link.name!r} centre of mass is over {MAX_LENGTH:g} m away"
+            )
         eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
         scale = max(float(np.max(np.abs(eig))), 1e-300)
         if eig[0] <= 1e-12 * scale or eig[0] <= 0.0:

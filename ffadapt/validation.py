@@ -19,6 +19,14 @@ from .exceptions import ConfigError, StateError
 _T = TypeVar("_T")
 
 
+#: magnitudes beyond any space robot (a space station is ~4e5 kg, ~1e8 kg m^2, ~100 m), for
+#: URDFs and sweep ranges: larger numbers are typing errors, and the dynamics lose all
+#: precision with them
+MAX_LENGTH = 1e4  # [m] joint origins and centres of mass from their frames
+MAX_MASS = 1e9  # [kg] one link
+MAX_INERTIA = 1e12  # [kg m^2] one entry of a link's rotational inertia
+
+
 def check_vector(x: object, size: int, name: str) -> np.ndarray:
     """``x`` as a float array of shape ``(size,)`` with finite entries.
 

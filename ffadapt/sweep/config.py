@@ -89,6 +89,8 @@ class Distribution:
                 raise ConfigError(f"{key}.std = {p['std']}, must be > 0")
             lo = p.get("low", p["mean"] - 3 * p["std"])
             hi = p.get("high", p["mean"] + 3 * p["std"])
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                raise ConfigError(f"{key}: normal({p['mean']}, {p['std']}) is beyond any body")
             d = cls("normal", lo, hi, p["mean"], p["std"])
             if not lo < hi:
                 raise ConfigError(f"{key}: truncation low = {lo} must be below high = {hi}")
@@ -271,6 +273,8 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
+    if path.exists() and not path.is_file():  # a directory, or a FIFO that would block
+        raise ConfigError(f"{path}: not a regular file")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -330,8 +334,34 @@ def _config_from_dict(data: Mapping[str, Any]) -> SweepConfig:
     return SweepConfig(scenario, duration, seed, threshold, target, base)
 
 
+def _check_magnitudes(target: TargetDistribution, base: BaseDistribution) -> None:
+    """Refuse values beyond what a URDF may hold.
+
+    The bounds are :data:`ffadapt.validation.MAX_MASS`, ``MAX_INERTIA`` and ``MAX_LENGTH``;
+    larger values are typing errors whose draws overflow.
+    """
+    from ..validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS
+
+    limits = {"mass": (MAX_MASS, "kg"), "Ixx": (MAX_INERTIA, "kg m^2"),
+              "Iyy": (MAX_INERTIA, "kg m^2"), "Izz": (MAX_INERTIA, "kg m^2"),
+              "com_x": (MAX_LENGTH, "m"), "com_y": (MAX_LENGTH, "m"), "com_z": (MAX_LENGTH, "m"),
+              "true_ratio": (1e3, "")}  # fmt: skip
+    for section, dists in (("target", target), ("base", base)):
+        for key, (limit, unit) in limits.items():
+            d = getattr(dists, key, None)
+            if d is None:
+                continue
+            values = [d.low, d.high] + ([d.mean, d.std] if d.kind == "normal" else [])
+            if max(abs(v) for v in values) > limit:
+                raise ConfigError(
+                    f"{section}.{key}: values beyond {limit:g} {unit}".rstrip()
+                    + " are not a body's"
+                )
+
+
 def _check_physical(target: TargetDistribution, base: BaseDistribution) -> None:
     """Every draw must be a rigid body: mass > 0, moments > 0, triangle inequality."""
+    _check_magnitudes(target, base)
     pd = "non-positive principal moments (the inertia would not be positive definite)"
     for key, d, what in (
         ("target.mass", target.mass, "non-positive masses [kg]"),

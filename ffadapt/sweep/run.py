@@ -43,6 +43,11 @@ class SweepResult:
     plots: list[Path] = field(default_factory=list)
 
 
+#: the most draws of one sweep (its part files share one directory; a million 20 s runs
+#: would take years on a workstation)
+MAX_DRAWS = 1_000_000
+
+
 def run_sweep(
     config: SweepConfig,
     n: int,
@@ -85,6 +90,8 @@ def run_sweep(
     t0 = time.perf_counter()
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ConfigError(f"--n {n!r}: need a positive number of draws")
+    if n > MAX_DRAWS:
+        raise ConfigError(f"--n {n}: at most {MAX_DRAWS:.0e} draws in one sweep directory")
     check_scheduler(scheduler, workers)
     d = SweepDirectory(out)
     d.check_config(config, force)
