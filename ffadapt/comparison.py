@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from .exceptions import ConfigError, Interrupted, SimulationDiverged
-from .plots import write_figures
+from .outputs import check_layout, write_atomic
+from .plots import figure_names, write_figures
 from .runfile import RUN_FILE_NAME, json_default, save_run
 from .scenarios import Scenario
 from .simulation import (
@@ -107,7 +108,8 @@ def run_comparison(
     for controller in controllers.values():
         check_run(scenario, controller, mode=mode, backend=settings.get("backend", "auto"))
     out = prepare_output(out, force)
-    (out / "robot.urdf").write_text(scenario.true_urdf_xml(), encoding="utf-8")
+    check_layout(out, files=["robot.urdf", "summary.json", *figure_names(fmt)], dirs=labels)
+    write_atomic(out / "robot.urdf", scenario.true_urdf_xml())
     results: dict[str, SimulationResult] = {}
     t0 = time.perf_counter()
     for label in labels:
@@ -176,7 +178,7 @@ def run_comparison(
         b = results["non_adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         summary["improvement_final_second_rms_position"] = float(b / a) if a > 0 else None
     text = json.dumps(finite_or_null(summary), indent=2, default=json_default, allow_nan=False)
-    (out / "summary.json").write_text(text, encoding="utf-8")
+    write_atomic(out / "summary.json", text)
     write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
     interrupted = [k for k, r in results.items() if r.stop_reason == "interrupted"]
     if interrupted:

@@ -15,6 +15,7 @@ The rules every command follows (``docs/promises.md`` lists the tests that hold 
 from __future__ import annotations
 
 import os
+import secrets
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -92,3 +93,47 @@ def check_output_dir(
             "choose a new or empty directory"
         )
     return p
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    A file already there is replaced whole; a symbolic link there is replaced itself, never
+    followed (so nothing outside the folder changes); a reader never sees half a file.
+
+    Raises:
+        OSError: the folder cannot be written (the temporary file is removed).
+    """
+    p = Path(path)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    tmp = p.parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        with open(tmp, "xb") as f:  # "x": never someone else's file; honours the umask
+            f.write(raw)
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return p
+
+
+def check_layout(folder: Path, *, files: Iterable[str] = (), dirs: Iterable[str] = ()) -> None:
+    """Refuse, before anything is written, names in ``folder`` that hold the wrong kind.
+
+    ``files`` will be written as files (refused where a directory stands), ``dirs`` filled
+    as directories (refused where a file or a symbolic link stands: writing into a link
+    would change what lies outside ``folder``).
+
+    Raises:
+        ConfigError: one line naming the path.
+    """
+    for name in files:
+        p = folder / name
+        if p.is_dir() and not p.is_symlink():
+            raise ConfigError(f"{p} is a directory, where this command writes a file")
+    for name in dirs:
+        p = folder / name
+        if p.is_symlink():
+            raise ConfigError(f"{p} is a symbolic link, where this command writes a directory")
+        if p.exists() and not p.is_dir():
+            raise ConfigError(f"{p} is a file, where this command writes a directory")

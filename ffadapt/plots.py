@@ -8,6 +8,7 @@ process's matplotlib backend alone); :func:`write_figures` saves all three.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -124,14 +125,27 @@ FIGURES = {
 }
 
 
+def figure_names(fmt: str = "png") -> list[str]:
+    """The file names :func:`write_figures` writes."""
+    return [f"{name}.{fmt}" for name in FIGURES]
+
+
 def write_figures(
     runs: Mapping[str, Any], out_dir: str | Path, fmt: str = "png", dpi: int = 120
 ) -> list[Path]:
-    """Write Figs. 4-6 as ``out_dir/<name>.<fmt>``; returns the paths."""
-    out = []
+    """Write Figs. 4-6 as ``out_dir/<name>.<fmt>``; returns the paths.
+
+    Each file is replaced whole (:func:`ffadapt.outputs.write_atomic`). Without runs (e.g.
+    every run stopped before its second row) there is nothing to draw: nothing is written.
+    """
+    from .outputs import write_atomic
+
+    out: list[Path] = []
+    if not runs:
+        return out
     for name, make in FIGURES.items():
         fig = make(runs)
-        path = Path(out_dir) / f"{name}.{fmt}"
-        fig.savefig(path, dpi=dpi)
-        out.append(path)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, dpi=dpi, format=fmt)
+        out.append(write_atomic(Path(out_dir) / f"{name}.{fmt}", buffer.getvalue()))
     return out

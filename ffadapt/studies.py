@@ -188,6 +188,11 @@ def plot_noise_study(study: NoiseStudy, path: str | os.PathLike[str]) -> Path:
         f"{study.settings['scenario']}, {study.settings['duration']:g} s, median of {seeds} "
         "noise seeds (x: diverged)"
     )
+    import io
+
+    from .outputs import write_atomic
+
     path = Path(path)
-    fig.savefig(path, dpi=120)
-    return path
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=120, format=path.suffix.lstrip(".") or "png")
+    return write_atomic(path, buffer.getvalue())

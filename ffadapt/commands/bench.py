@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from ..exceptions import ConfigError
-from ..outputs import check_output_file
+from ..outputs import check_output_file, write_atomic
 from ..validation import finite_or_null
 
 
@@ -78,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         path = Path(args.json)
         try:
-            path.write_text(json.dumps(finite_or_null(results), indent=2, allow_nan=False) + "\n")
+            text = json.dumps(finite_or_null(results), indent=2, allow_nan=False)
+            write_atomic(path, text + "\n")
         except OSError as e:
             raise ConfigError(f"cannot write {path}: {e}") from e
         print(f"wrote {path}")

@@ -11,6 +11,9 @@ import numpy as np
 
 from .evaluation import RUNS
 
+#: the plots :func:`plot_sweep` writes into the sweep directory
+PLOT_NAMES = ("sweep_errors.png", "sweep_vs_mass.png", "sweep_success.png")
+
 
 def success(table: Any, threshold: float) -> np.ndarray:
     """Per row: not diverged and final-second RMS position error below ``threshold`` [m]."""
@@ -164,5 +167,10 @@ def plot_sweep(table: Any, out: str | os.PathLike[str], threshold: float) -> lis
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.savefig(path, dpi=120)
-    return path
+    import io
+
+    from ..outputs import write_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=120, format="png")
+    return write_atomic(path, buffer.getvalue())

@@ -18,7 +18,7 @@ from typing import Any
 
 from .. import __version__
 from ..exceptions import ConfigError
-from ..outputs import check_output_dir
+from ..outputs import check_layout, check_output_dir
 from .config import SweepConfig, _read_toml, _to_toml, _toml_value, config_from_dict
 from .draws import DRAW_COLUMNS
 from .evaluation import METRIC_COLUMNS, RUNS, STATUS_COLUMNS
@@ -50,6 +50,13 @@ class SweepDirectory:
             ConfigError: the path is refused.
         """
         check_output_dir(self.path, marker=self.config_path.name, what="sweep directory")
+        from .report import PLOT_NAMES  # here: report imports this module
+
+        check_layout(
+            self.path,
+            files=[self.config_path.name, self.table_path.name, self.csv_path.name, *PLOT_NAMES],
+            dirs=[self.parts.name],
+        )
         if force or not self.config_path.exists():
             return
         try:
@@ -202,10 +209,14 @@ def _write_outputs(table: Any, d: SweepDirectory, csv: bool) -> None:
     import pyarrow.csv
     import pyarrow.parquet as pq
 
-    tmp = d.table_path.with_suffix(".parquet.tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, d.table_path)
-    if csv:
-        tmp = d.csv_path.with_suffix(".csv.tmp")
-        pyarrow.csv.write_csv(table, tmp)
-        os.replace(tmp, d.csv_path)
+    for path, write, wanted in ((d.table_path, pq.write_table, True),
+                                (d.csv_path, pyarrow.csv.write_csv, csv)):  # fmt: skip
+        if not wanted:
+            continue
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            write(table, tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
