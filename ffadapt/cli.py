@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -75,6 +76,28 @@ def _on_sigterm(signum: int, frame: object) -> None:
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
+#: modules whose import catches BaseException around optional imports (trimesh, through
+#: yourdfpy), so that a Ctrl-C arriving then would be lost: imported with SIGINT deferred
+SWALLOWING_IMPORTS = ("yourdfpy",)
+
+
+def _import_keeping_sigint(names: Sequence[str]) -> None:
+    """Import ``names`` with SIGINT held back, then raise the KeyboardInterrupt it meant."""
+    if threading.current_thread() is not threading.main_thread():
+        for name in names:
+            importlib.import_module(name)
+        return
+    arrived: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: arrived.append(signum))
+    try:
+        for name in names:
+            importlib.import_module(name)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if arrived:
+        raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI on ``argv`` (default: ``sys.argv[1:]``).
 
@@ -82,8 +105,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit code: 0 success, 2 bad input or failed run, 130/143 interrupted by
         SIGINT/SIGTERM after keeping what was finished.
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        os.getcwd()
+    except OSError:  # deleted under the shell: relative paths would fail deep inside
+        print("ffadapt: error: the current directory no longer exists", file=sys.stderr)
+        return 2
+    try:
+        _import_keeping_sigint(SWALLOWING_IMPORTS)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:  # Ctrl-C while the modules load: nothing was done yet
+        print("ffadapt: interrupted", file=sys.stderr)
+        return EXIT_SIGINT
     if not getattr(args, "func", None):
         parser.print_help()
         print("ffadapt: error: no command given (see ffadapt --help)", file=sys.stderr)

@@ -6,6 +6,7 @@ import argparse
 import warnings
 
 from .. import paper
+from ..exceptions import ConfigError
 from ..model import FreeFloatingRobot
 
 
@@ -35,6 +36,12 @@ def run(args: argparse.Namespace) -> int:
 
     A URDF's warnings (e.g. about its inertias) are printed as ``warning:`` lines first.
     """
+    for flag, value in (("--ee", args.ee), ("--target", args.target)):
+        if value is not None and (args.urdf is None or not value.strip()):
+            raise ConfigError(
+                f"{flag} {value!r}: " + ("empty link name" if args.urdf is not None
+                                         else "names a link of a URDF; give the URDF file")
+            )  # fmt: skip
     if args.urdf is None:
         robot = paper.load_paper_chaser()
         phi0 = paper.INITIAL_PHI
