@@ -1,0 +1,246 @@
+"""Extreme but well-formed input, damaged output folders, links and early Ctrl-C.
+
+Each case ends as docs/promises.md says: one line on stderr, exit code 2 (130 for Ctrl-C),
+no traceback, nothing outside the output written and nothing of the user's replaced.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ffadapt.cli import main
+from ffadapt.outputs import write_atomic
+
+SHORT = ["--duration", "0.02", "--quiet"]
+
+
+def _one_line(capsys: pytest.CaptureFixture[str], command: str) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err, err
+    assert err.startswith(f"ffadapt {command}: error:"), err
+    return err
+
+
+# --------------------------------------------------------------------------- numbers
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        # ratios that overflow a count (they raised OverflowError)
+        (["--dt", "1e-310"], "inf steps; at most 1e+12"),
+        (["--duration", "1e306"], "inf steps; at most 1e+12"),
+        (["--mode", "sampled", "--control-rate", "1e-320"], "inf steps"),
+        # more steps per sample or per row than an integer of the core holds
+        (["--mode", "sampled", "--control-rate", "1e-12", "--duration", "0.05"], "1e+15 steps"),
+        (["--dt", "1e-200", "--duration", "1e-190"], "record_dt with dt = 1e-200 s"),
+        # runs that would record the start only (the figures had nothing to draw)
+        (["--mode", "sampled", "--control-rate", "10", "--duration", "0.05"], "one control period"),
+        (["--duration", "0.005"], "records the start only"),
+        (["--scenario", "random-target", "--seed", "-1"], "seed = -1"),
+    ],
+)
+def test_extreme_settings_are_refused_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], words: str
+) -> None:
+    out = tmp_path / "o"
+    assert main(["simulate", "--out", str(out), "--quiet", *argv]) == 2
+    assert words in _one_line(capsys, "simulate")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "words"),
+    [
+        (('<mass value="3.3"/>', '<mass value="1e300"/>'), "mass 1e+300 kg is above 1e+09 kg"),
+        (('<origin xyz="0 0 0.68"', '<origin xyz="0 0 1e300"'), "origin is over 10000 m away"),
+    ],
+)
+def test_urdf_magnitudes_beyond_any_body_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: tuple[str, str], words: str
+) -> None:
+    """Finite but absurd numbers (they ended in 'SVD did not converge')."""
+    from ffadapt.paper import CHASER_URDF
+
+    text = CHASER_URDF.read_text()
+    assert edit[0] in text  # the premise: the shipped chaser holds the edited value
+    urdf = tmp_path / "huge.urdf"
+    urdf.write_text(text.replace(edit[0], edit[1], 1))
+    assert main(["model", str(urdf), "--target", "target"]) == 2
+    assert words in _one_line(capsys, "model")
+
+
+def test_model_link_flags_need_a_urdf(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["model", "--ee", "nope"]) == 2
+    assert "give the URDF file" in _one_line(capsys, "model")
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+@pytest.mark.parametrize(
+    ("prepare", "words"),
+    [
+        (lambda out: (out / "adaptive").write_text("mine"), "is a file, where"),
+        (lambda out: (out / "summary.json").mkdir(), "is a directory, where"),
+        (lambda out: (out / "fig5_error.png").mkdir(), "is a directory, where"),
+        (lambda out: (out / "adaptive").symlink_to(out.parent), "is a symbolic link"),
+    ],
+)
+def test_force_refuses_names_of_the_wrong_kind_before_simulating(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], prepare, words: str
+) -> None:
+    out = tmp_path / "o"
+    out.mkdir()
+    prepare(out)
+    before = sorted(p.name for p in out.iterdir())
+    assert main(["simulate", "--out", str(out), "--force", *SHORT]) == 2
+    assert words in _one_line(capsys, "simulate")
+    assert sorted(p.name for p in out.iterdir()) == before  # nothing written
+
+
+def test_links_in_the_output_are_replaced_not_followed(tmp_path: Path) -> None:
+    """With --force, a symbolic link where a file is written is replaced by the file: the
+    files it pointed to, outside the output, are left as they were."""
+    outside = {name: tmp_path / f"mine_{name}" for name in ("robot.urdf", "summary.json")}
+    out = tmp_path / "o"
+    out.mkdir()
+    for name, target in outside.items():
+        target.write_text(f"my {name}")
+        (out / name).symlink_to(target)
+    assert main(["simulate", "--out", str(out), "--force", *SHORT]) == 0
+    for name, target in outside.items():
+        assert target.read_text() == f"my {name}"
+        assert not (out / name).is_symlink() and (out / name).stat().st_size > 100
+
+
+def test_write_atomic_replaces_a_link_and_leaves_no_temporary(tmp_path: Path) -> None:
+    target = tmp_path / "target.json"
+    target.write_text("keep")
+    link = tmp_path / "out.json"
+    link.symlink_to(target)
+    write_atomic(link, "new")
+    assert target.read_text() == "keep" and link.read_text() == "new" and not link.is_symlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json", "target.json"]
+
+
+# --------------------------------------------------------------------------- sweeps
+
+
+def _sweep(out: Path, *extra: str) -> list[str]:
+    return ["sweep", "--n", "1", "--workers", "1", "--quiet", "--duration", "0.02",
+            "--out", str(out), *extra]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("toml", "words"),
+    [
+        ('[target]\ncom_x = { dist = "uniform", low = -1e308, high = 1e308 }\n',
+         "target.com_x: values beyond 10000 m"),
+        ('[base]\ncom_y = { dist = "normal", mean = 0.0, std = 1e308 }\n', "beyond any body"),
+        ('[target]\nIxx = { dist = "uniform", low = 1e-300, high = 1e308 }\n',
+         "target.Ixx: values beyond 1e+12 kg m^2"),
+        ("[sweep]\nduration = 1e-7\n", "shorter than one step"),
+    ],
+)  # fmt: skip
+def test_sweep_configurations_beyond_any_body_are_refused_before_any_draw(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], toml: str, words: str
+) -> None:
+    config = tmp_path / "c.toml"
+    config.write_text(toml)
+    argv = _sweep(tmp_path / "s", "--config", str(config))
+    if "duration" in toml:  # the configuration's duration, not the flag's
+        argv.remove("--duration")
+        argv.remove("0.02")
+    assert main(argv) == 2
+    assert words in _one_line(capsys, "sweep")
+    assert not (tmp_path / "s").exists()
+
+
+def test_sweep_config_that_is_not_a_regular_file_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A FIFO (it blocked reading) and a directory."""
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    for config in (fifo, tmp_path):
+        assert main(_sweep(tmp_path / "s", "--config", str(config))) == 2
+        assert "not a regular file" in _one_line(capsys, "sweep")
+
+
+def test_sweep_draw_count_is_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = _sweep(tmp_path / "s")
+    argv[argv.index("--n") + 1] = str(10**12)
+    assert main(argv) == 2
+    assert "at most 1e+06 draws" in _one_line(capsys, "sweep")
+
+
+@pytest.mark.parametrize(
+    ("damage", "words"),
+    [
+        ("parts", "parts is a file, where"),
+        ("sweep.parquet", "sweep.parquet is a directory, where"),
+        ("config.toml", "config.toml is a directory, where"),
+    ],
+)
+def test_damaged_sweep_directory_is_refused_before_any_draw(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: str, words: str
+) -> None:
+    """A sweep directory whose names hold the wrong kind (a part folder that is a file, a
+    table or configuration that is a folder): refused, even with --force."""
+    out = tmp_path / "s"
+    if damage == "config.toml":
+        (out / "config.toml").mkdir(parents=True)
+    else:
+        assert main(_sweep(out)) == 0
+        capsys.readouterr()
+        target = out / damage
+        if target.is_dir():
+            import shutil
+
+            shutil.rmtree(target)
+            target.write_text("x")
+        else:
+            target.unlink()
+            target.mkdir()
+    before = sorted(p.name for p in out.iterdir())
+    assert main([*_sweep(out), "--force"]) == 2
+    assert words in _one_line(capsys, "sweep")
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
+# --------------------------------------------------------------------------- process
+
+
+def test_a_deleted_working_directory_is_one_line(tmp_path: Path) -> None:
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    script = f"cd {gone} && rmdir {gone} && exec {sys.executable} -m ffadapt.cli model"
+    proc = subprocess.run(["sh", "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == "ffadapt: error: the current directory no longer exists"
+
+
+@pytest.mark.parametrize("delay", [0.1, 0.5])  # [s] while the modules load
+def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path: Path, delay: float) -> None:
+    """SIGINT before the command runs: no traceback, not lost (a library that catches every
+    exception during its optional imports used to swallow it), exit code 130."""
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "ffadapt.cli", "simulate", "--scenario", "paper",
+           "--adapt", "on", "--out", str(out), "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    lines = err.strip().splitlines()
+    assert proc.returncode == 130 and len(lines) == 1 and "interrupted" in lines[0], err
