@@ -228,6 +228,8 @@ def _check_geometry(g: ud.Geometry | None, where: str, name: str) -> None:
         a = np.atleast_1d(np.asarray(value if value is not None else [], dtype=float))
         if a.shape != (size,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
             raise URDFError(name, f"{where}: {what} {a.tolist()} must be {size} positive number(s)")
+        if np.any(a > MAX_LENGTH):
+            raise URDFError(name, f"{where}: {what} {a.tolist()} is over {MAX_LENGTH:g} m")
 
 
 def validate_inertials(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:

@@ -61,6 +61,7 @@ def test_extreme_settings_are_refused_before_anything_is_written(
     [
         (('<mass value="3.3"/>', '<mass value="1e300"/>'), "mass 1e+300 kg is above 1e+09 kg"),
         (('<origin xyz="0 0 0.68"', '<origin xyz="0 0 1e300"'), "origin is over 10000 m away"),
+        (('<box size="', '<box size="1e300 1e300 1e300" a="'), "is over 10000 m"),
     ],
 )
 def test_urdf_magnitudes_beyond_any_body_are_refused(
@@ -175,6 +176,21 @@ def test_sweep_config_that_is_not_a_regular_file_is_refused(
         assert "not a regular file" in _one_line(capsys, "sweep")
 
 
+def test_sweep_config_that_is_not_utf8_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """As --config, and as the config.toml of an existing sweep directory."""
+    config = tmp_path / "bad.toml"
+    config.write_bytes(b"\xff\xfe[sweep]\n")
+    assert main(_sweep(tmp_path / "s", "--config", str(config))) == 2
+    assert "cannot read TOML" in _one_line(capsys, "sweep")
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "config.toml").write_bytes(b"\xff\xfe garbage [[[")
+    assert main(_sweep(out)) == 2
+    assert "cannot read TOML" in _one_line(capsys, "sweep")
+
+
 def test_sweep_draw_count_is_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = _sweep(tmp_path / "s")
     argv[argv.index("--n") + 1] = str(10**12)
@@ -188,6 +204,7 @@ def test_sweep_draw_count_is_bounded(tmp_path: Path, capsys: pytest.CaptureFixtu
         ("parts", "parts is a file, where"),
         ("sweep.parquet", "sweep.parquet is a directory, where"),
         ("config.toml", "config.toml is a directory, where"),
+        ("parts/draw_000000.json", "draw_000000.json is a directory, where"),
     ],
 )
 def test_damaged_sweep_directory_is_refused_before_any_draw(

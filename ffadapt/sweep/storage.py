@@ -57,6 +57,8 @@ class SweepDirectory:
             files=[self.config_path.name, self.table_path.name, self.csv_path.name, *PLOT_NAMES],
             dirs=[self.parts.name],
         )
+        if self.parts.is_dir():  # each part is a file this sweep replaces
+            check_layout(self.parts, files=[p.name for p in self.parts.glob("draw_*.json")])
         if force or not self.config_path.exists():
             return
         try:
