@@ -670,6 +670,13 @@ def test_html_in_headless_chromium(browser: Any, comparison: Path, tmp_path: Pat
     assert empty.std() > 0  # the background gradient: the canvas itself is drawn
     drawn = _robot_pixels(first, empty)
     assert drawn > 0.02, f"only {drawn:.2%} of the pixels show the robots"
+    # the default camera frames the whole scene: no robot or trace pixel on the image's
+    # border (a body cut by the frame would reach it)
+    mask = np.abs(first.astype(int) - empty.astype(int)).sum(axis=2) > 30
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    margins = (rows[0], mask.shape[0] - 1 - rows[-1], cols[0], mask.shape[1] - 1 - cols[-1])
+    print(f"framing margins (top, bottom, left, right) [px]: {margins} of {mask.shape}")
+    assert min(margins) > 0, margins
     # gold base bodies (URDF colour 0.85 0.68 0.25), lit: red well above blue
     gold = (first[..., 0].astype(int) - first[..., 2] > 60) & (first[..., 1] > 80)
     assert gold.mean() > 0.002
