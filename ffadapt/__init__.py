@@ -64,11 +64,17 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str) -> Any:
-    """Load a public name's module on first use."""
+    """Load a public name's module, or a submodule (``ffadapt.paper``), on first use."""
     module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ffadapt' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    if module is not None:
+        value = getattr(importlib.import_module(f".{module}", __name__), name)
+    else:
+        try:
+            value = importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as e:
+            if e.name != f"{__name__}.{name}":
+                raise  # a submodule that failed to import something else
+            raise AttributeError(f"module 'ffadapt' has no attribute {name!r}") from None
     globals()[name] = value
     return value
 

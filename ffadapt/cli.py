@@ -83,7 +83,10 @@ SWALLOWING_IMPORTS = ("yourdfpy",)
 
 def _import_keeping_sigint(names: Sequence[str]) -> None:
     """Import ``names`` with SIGINT held back, then raise the KeyboardInterrupt it meant."""
-    if threading.current_thread() is not threading.main_thread():
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):  # another thread, or SIGINT ignored or handled by the caller: theirs to decide
         for name in names:
             importlib.import_module(name)
         return

@@ -93,7 +93,7 @@ def run_comparison(
         scenario, **{k: settings.get(k) for k in ("duration", "dt", "mode", "control_rate")}
     )
     spacing = row_spacing(scenario, dt, mode, rate, settings.get("record_dt"))
-    check_recording(duration, spacing or (dt if rate is None else 1.0 / rate))
+    check_recording(duration, dt, spacing or (dt if rate is None else 1.0 / rate))
     labels = [
         k
         for k in scenario.runs
@@ -108,7 +108,12 @@ def run_comparison(
     for controller in controllers.values():
         check_run(scenario, controller, mode=mode, backend=settings.get("backend", "auto"))
     out = prepare_output(out, force)
-    check_layout(out, files=["robot.urdf", "summary.json", *figure_names(fmt)], dirs=labels)
+    check_layout(
+        out,
+        files=["robot.urdf", "summary.json", *figure_names(fmt),
+               *(f"{label}/{RUN_FILE_NAME}" for label in labels)],
+        dirs=labels,
+    )  # fmt: skip
     write_atomic(out / "robot.urdf", scenario.true_urdf_xml())
     results: dict[str, SimulationResult] = {}
     t0 = time.perf_counter()

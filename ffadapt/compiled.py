@@ -293,10 +293,11 @@ class CompiledSimulator:
         """As :meth:`ffadapt.simulation.Simulator.run`."""
         from .controllers.base import Measurement
         from .exceptions import SimulationDiverged
-        from .settings import check_settings
+        from .settings import check_recording, check_settings
         from .simulator import SimulationResult
 
         check_settings(self.dt, self.mode, self.control_rate, duration)
+        check_recording(duration, self.dt, self.dt * self.substeps * self.record_every)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
         self.controller._measured(Measurement(0.0, q, v))  # the reference's input checks
         steps = round(duration / self.dt)

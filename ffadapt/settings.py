@@ -40,14 +40,17 @@ def _count(ratio: float, what: str) -> int:
     return round(ratio)
 
 
-def check_recording(duration: float, row_spacing: float) -> int:
+def check_recording(duration: float, dt: float, row_spacing: float) -> int:
     """The number of rows a run of ``duration`` seconds records every ``row_spacing`` seconds.
 
-    Refused with a :class:`ConfigError` above :data:`MAX_RECORDED_ROWS` (before anything is
-    allocated or written), and below two rows (the start only).
+    Counted as the simulators count them: ``round(duration / dt)`` steps, a row every
+    ``round(row_spacing / dt)`` of them (the first at the start). Refused with a
+    :class:`ConfigError` above :data:`MAX_RECORDED_ROWS` (before anything is allocated or
+    written), and below two rows (the start only).
     """
-    ratio = duration / row_spacing
-    rows: float = math.floor(ratio + 1e-9) + 1 if math.isfinite(ratio) else math.inf
+    steps = _count(duration / dt, f"duration {duration:g} s with dt = {dt:g} s")
+    per_row = max(1, _count(row_spacing / dt, f"a row every {row_spacing:g} s with dt = {dt:g} s"))
+    rows = steps // per_row + 1
     if rows > MAX_RECORDED_ROWS:
         raise ConfigError(
             f"duration {duration:g} s with a row every {row_spacing:g} s would record {rows:.3g} "
@@ -58,7 +61,7 @@ def check_recording(duration: float, row_spacing: float) -> int:
             f"duration {duration:g} s with a row every {row_spacing:g} s records the start "
             f"only; run at least {row_spacing:g} s or record more often"
         )
-    return int(rows)
+    return rows
 
 
 def check_settings(
@@ -92,7 +95,7 @@ def check_settings(
             f"control period 1/{control_rate:g} Hz = {1 / control_rate:g} s is not a whole "
             f"number of steps dt = {dt:g} s"
         )
-    if duration is not None and duration < (1.0 - 1e-9) / control_rate:
+    if duration is not None and round(duration / dt) < round(ratio):  # the steps the run takes
         raise ConfigError(
             f"duration {duration:g} s is shorter than one control period "
             f"1/{control_rate:g} Hz = {1 / control_rate:g} s"

@@ -415,7 +415,7 @@ class Simulator:
     ) -> SimulationResult:  # fmt: skip
         """:meth:`run`'s loop."""
         check_settings(self.dt, self.mode, self.control_rate, duration)
-        check_recording(duration, self.dt * self.substeps * self.record_every)
+        check_recording(duration, self.dt, self.dt * self.substeps * self.record_every)
         steps = round(duration / self.dt)
         ctrl_steps = steps // self.substeps
         rows = ctrl_steps // self.record_every + 1

@@ -93,6 +93,7 @@ def test_model_link_flags_need_a_urdf(capsys: pytest.CaptureFixture[str]) -> Non
         (lambda out: (out / "summary.json").mkdir(), "is a directory, where"),
         (lambda out: (out / "fig5_error.png").mkdir(), "is a directory, where"),
         (lambda out: (out / "adaptive").symlink_to(out.parent), "is a symbolic link"),
+        (lambda out: (out / "adaptive" / "trajectory.npz").mkdir(parents=True), "is a directory"),
     ],
 )
 def test_force_refuses_names_of_the_wrong_kind_before_simulating(
@@ -245,10 +246,19 @@ def test_a_deleted_working_directory_is_one_line(tmp_path: Path) -> None:
     assert proc.stderr.strip() == "ffadapt: error: the current directory no longer exists"
 
 
-@pytest.mark.parametrize("delay", [0.1, 0.5])  # [s] while the modules load
-def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path: Path, delay: float) -> None:
+@pytest.mark.parametrize("factor", [3.0, 10.0])
+def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path: Path, factor: float) -> None:
     """SIGINT before the command runs: no traceback, not lost (a library that catches every
-    exception during its optional imports used to swallow it), exit code 130."""
+    exception during its optional imports used to swallow it), exit code 130.
+
+    The signal is sent at ``factor`` times the time Python takes to start and import
+    ``ffadapt.cli`` on this machine now (so past Python's own start-up, whose Ctrl-C is
+    Python's, whatever the load), while the command's modules load (about ten times that);
+    later, it lands in the simulation, which keeps what it ran and says so in one line.
+    """
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import ffadapt.cli"], check=True, timeout=120)
+    delay = factor * (time.perf_counter() - t0)
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "ffadapt.cli", "simulate", "--scenario", "paper",
            "--adapt", "on", "--out", str(out), "--quiet"]  # fmt: skip
@@ -261,3 +271,37 @@ def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path: Path, delay: float)
         proc.kill()
     lines = err.strip().splitlines()
     assert proc.returncode == 130 and len(lines) == 1 and "interrupted" in lines[0], err
+
+
+def test_an_ignored_sigint_stays_ignored(tmp_path: Path) -> None:
+    """A command started with SIGINT ignored (``trap '' INT``, a background job) is not
+    ended by a Ctrl-C while it loads its modules: the deferral only stands in for Python's
+    default handler."""
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "ffadapt.cli", "simulate", "--out", str(out), *SHORT]
+    proc = subprocess.Popen(
+        cmd, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )  # fmt: skip
+    try:
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert (out / "summary.json").is_file()
+
+
+def test_rows_are_counted_as_the_simulators_count_steps() -> None:
+    """0.0096 s at 1 ms is 10 steps, two rows at 10 ms: accepted by both backends alike
+    (the check used the raw duration and called it the start only)."""
+    from ffadapt import ConfigError
+    from ffadapt.scenarios import practical_scenario
+    from ffadapt.simulation import simulate
+
+    sc = practical_scenario()
+    for backend in ("python", "auto"):
+        assert simulate(sc, duration=0.0096, backend=backend).run.num_samples == 2
+    with pytest.raises(ConfigError, match="records the start only"):
+        simulate(sc, duration=0.005, backend="auto")

@@ -129,7 +129,7 @@ def check_evaluator(evaluate: Evaluator, config: SweepConfig) -> None:
     try:
         duration, dt, mode, rate = resolve_settings(sc, duration=config.duration)
         spacing = row_spacing(sc, dt, mode, rate, sc.record_dt)
-        check_recording(duration, spacing or (dt if rate is None else 1.0 / rate))
+        check_recording(duration, dt, spacing or (dt if rate is None else 1.0 / rate))
     except ConfigError as e:
         raise ConfigError(f"sweep.duration = {config.duration:g}: {e}") from e
     # a compiled backend that is not built, or cannot run this scenario, fails here
