@@ -112,6 +112,18 @@ def _batch(fn: Callable[[], object], sample_time: float) -> int:
     return count
 
 
+def _quartiles(
+    samples: dict[str, list[float]], batches: dict[str, int]
+) -> dict[str, dict[str, float]]:
+    """Per item: median and quartiles of its samples [us], their number and batch size."""
+    out = {}
+    for name, s in samples.items():
+        q1, med, q3 = np.percentile(s, [25, 50, 75])
+        out[name] = {"median_us": float(med), "q1_us": float(q1), "q3_us": float(q3),
+                     "samples": len(s), "calls_per_sample": batches[name]}  # fmt: skip
+    return out
+
+
 def time_interleaved(
     items: dict[str, Callable[[], object]], settings: Settings
 ) -> dict[str, dict[str, float]]:
@@ -125,12 +137,7 @@ def time_interleaved(
             for _ in range(n):
                 fn()
             samples[name].append((time.perf_counter() - t0) / n * 1e6)
-    out = {}
-    for name, s in samples.items():
-        q1, med, q3 = np.percentile(s, [25, 50, 75])
-        out[name] = {"median_us": float(med), "q1_us": float(q1), "q3_us": float(q3),
-                     "samples": len(s), "calls_per_sample": batches[name]}  # fmt: skip
-    return out
+    return _quartiles(samples, batches)
 
 
 # --------------------------------------------------------------------------- cases
@@ -315,12 +322,7 @@ def time_interleaved_compiled(
     for _ in range(max(1, settings.repeat)):
         for name, timer in timers.items():
             samples[name].append(timer(batches[name]) * 1e6)
-    out = {}
-    for name, s in samples.items():
-        q1, med, q3 = np.percentile(s, [25, 50, 75])
-        out[name] = {"median_us": float(med), "q1_us": float(q1), "q3_us": float(q3),
-                     "samples": len(s), "calls_per_sample": batches[name]}  # fmt: skip
-    return out
+    return _quartiles(samples, batches)
 
 
 def _run_benchmark(

@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
 
 from .metrics import orientation_error_angle, position_error
+from .outputs import write_atomic
 
 #: colours and styles as in the paper's figures: desired red, non-adaptive green, adaptive blue
 STYLE = {
@@ -138,8 +139,6 @@ def write_figures(
     Each file is replaced whole (:func:`ffadapt.outputs.write_atomic`). Without runs (e.g.
     every run stopped before its second row) there is nothing to draw: nothing is written.
     """
-    from .outputs import write_atomic
-
     out: list[Path] = []
     if not runs:
         return out

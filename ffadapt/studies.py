@@ -11,6 +11,7 @@ scale; ``scripts/noise_study.py`` writes the table and the figure.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import ConfigError
+from .outputs import write_atomic
 from .validation import finite_or_null
 
 #: noise scales of the study (× :meth:`ffadapt.sensors.SensorNoise.servicer`)
@@ -188,10 +190,6 @@ def plot_noise_study(study: NoiseStudy, path: str | os.PathLike[str]) -> Path:
         f"{study.settings['scenario']}, {study.settings['duration']:g} s, median of {seeds} "
         "noise seeds (x: diverged)"
     )
-    import io
-
-    from .outputs import write_atomic
-
     path = Path(path)
     buffer = io.BytesIO()
     fig.savefig(buffer, dpi=120, format=path.suffix.lstrip(".") or "png")

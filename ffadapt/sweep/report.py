@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 import os
 from pathlib import Path
@@ -9,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..outputs import write_atomic
 from .evaluation import RUNS
 
 #: the plots :func:`plot_sweep` writes into the sweep directory
@@ -167,10 +169,6 @@ def plot_sweep(table: Any, out: str | os.PathLike[str], threshold: float) -> lis
 
 
 def _save(fig: Any, path: Path) -> Path:
-    import io
-
-    from ..outputs import write_atomic
-
     buffer = io.BytesIO()
     fig.savefig(buffer, dpi=120, format="png")
     return write_atomic(path, buffer.getvalue())
