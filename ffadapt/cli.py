@@ -8,12 +8,13 @@ printed as one line on stderr with exit code 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from . import __version__
@@ -72,29 +73,41 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated()
 
 
+_interrupted: list[bool] = []  # set when SIGINT arrived during the command
+
+
+def _on_sigint(signum: int, frame: object) -> None:
+    """Python's own Ctrl-C (a KeyboardInterrupt where it arrives), remembered."""
+    _interrupted.append(True)
+    raise KeyboardInterrupt
+
+
 #: exit codes of an interrupted command (the shell's 128 + signal number)
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
-#: modules whose import catches BaseException around optional imports (trimesh, through
-#: yourdfpy), so that a Ctrl-C arriving then would be lost: imported with SIGINT deferred
-SWALLOWING_IMPORTS = ("yourdfpy",)
+#: modules loaded before the command with SIGINT held back: trimesh (through yourdfpy)
+#: catches BaseException around its optional imports, so a Ctrl-C then was lost, and an
+#: extension module interrupted while it initialises fails with another error
+STARTUP_IMPORTS = ("yourdfpy", "pinocchio")
 
 
-def _import_keeping_sigint(names: Sequence[str]) -> None:
-    """Import ``names`` with SIGINT held back, then raise the KeyboardInterrupt it meant."""
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold SIGINT back over the block, then raise the KeyboardInterrupt it meant.
+
+    Left alone off the main thread and where SIGINT is ignored or handled by the caller.
+    """
     if (
         threading.current_thread() is not threading.main_thread()
         or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
-    ):  # another thread, or SIGINT ignored or handled by the caller: theirs to decide
-        for name in names:
-            importlib.import_module(name)
+    ):
+        yield
         return
     arrived: list[int] = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: arrived.append(signum))
     try:
-        for name in names:
-            importlib.import_module(name)
+        yield
     finally:
         signal.signal(signal.SIGINT, previous)
     if arrived:
@@ -114,8 +127,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("ffadapt: error: the current directory no longer exists", file=sys.stderr)
         return 2
     try:
-        _import_keeping_sigint(SWALLOWING_IMPORTS)
-        parser = build_parser()
+        with _sigint_held():  # the modules the command needs, and the parser
+            for name in STARTUP_IMPORTS:
+                importlib.import_module(name)
+            parser = build_parser()
         args = parser.parse_args(argv)
     except KeyboardInterrupt:  # Ctrl-C while the modules load: nothing was done yet
         print("ffadapt: interrupted", file=sys.stderr)
@@ -124,10 +139,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         print("ffadapt: error: no command given (see ffadapt --help)", file=sys.stderr)
         return 2
-    previous = None
+    previous, previous_int = None, None
+    _terminated.clear()
+    _interrupted.clear()
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    _terminated.clear()
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous_int = signal.signal(signal.SIGINT, _on_sigint)
     try:
         return int(args.func(args) or 0)
     except Interrupted as e:  # the command kept what it had finished and says where
@@ -139,9 +157,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ffadapt {args.command}: interrupted", file=sys.stderr)
         return EXIT_SIGTERM if _terminated else EXIT_SIGINT
+    except Exception:
+        if not (_interrupted or _terminated):
+            raise
+        # a library caught the interrupt inside its import and raised another error
+        print(f"ffadapt {args.command}: interrupted", file=sys.stderr)
+        return EXIT_SIGTERM if _terminated else EXIT_SIGINT
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)
 
 
 if __name__ == "__main__":  # pragma: no cover
