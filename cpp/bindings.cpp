@@ -109,7 +109,7 @@ NB_MODULE(_core, m)
   m.doc() = "ffadapt's compiled closed-loop core (C++ on Pinocchio); see cpp/README.md";
   nb::register_exception_translator(&translate);
 
-  nb::class_<Regressor>(m, "Regressor", "The exact regressor (ffadapt.regressor.Regressor).")
+  nb::class_<Regressor>(m, "Regressor", "The exact regressor (ffadapt.dynamics.regressor.Regressor).")
     .def(
       "__init__",
       [](
@@ -179,7 +179,7 @@ NB_MODULE(_core, m)
       "Median time [s] of crba, computeCoriolisMatrix and the uncertain bodies' Jacobians.");
 
   nb::class_<AdaptiveController>(
-    m, "AdaptiveController", "Eqs. (9)-(14) (ffadapt.controllers.AdaptiveController).")
+    m, "AdaptiveController", "Eqs. (9)-(14) (ffadapt.control.AdaptiveController).")
     .def(
       "__init__",
       [](
@@ -281,7 +281,7 @@ NB_MODULE(_core, m)
       },
       "q"_a, "v"_a, "tau_inv"_a, "calls"_a, "repeat"_a = 1);
 
-  nb::class_<InclinedCircle>(m, "InclinedCircle", "The inclined circle (ffadapt.trajectory).")
+  nb::class_<InclinedCircle>(m, "InclinedCircle", "The inclined circle (ffadapt.sim.trajectory).")
     .def(
       "__init__",
       [](InclinedCircle * self, const Eigen::Vector3d & center, const Eigen::Vector3d & u,
@@ -300,7 +300,7 @@ NB_MODULE(_core, m)
       },
       "t"_a);
 
-  nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.simulation.Simulator).")
+  nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.scenarios.run.Simulator).")
     .def(
       "__init__",
       [](Simulator * self, const Plant & plant, const AdaptiveController & controller,

@@ -3,15 +3,14 @@
 import numpy as np
 
 import ffadapt
-from ffadapt.controllers import Controller, ControlOutput
-from ffadapt.runfile import load_run, save_run
-from ffadapt.scenarios import get_scenario
-from ffadapt.simulation import simulate
+from ffadapt.analysis import load_run, save_run
+from ffadapt.control import Controller, ControlOutput
+from ffadapt.scenarios import get_scenario, simulate
 
 DURATION = 2.0  # [s]
 
 # load a chaser: the paper's (shipped in the package), or any serial arm's URDF
-robot = ffadapt.FreeFloatingRobot.from_urdf(ffadapt.paper.CHASER_URDF, "ee", target_link="target")
+robot = ffadapt.FreeFloatingRobot.from_urdf(ffadapt.scenarios.paper.CHASER_URDF, "ee", target_link="target")
 print(robot.joint_names, robot.inverted_joint_names, f"{robot.total_mass:.1f} kg")
 
 # a scenario: §IV of the paper (true and planned parameters, start, circle) with gains that a

@@ -12,6 +12,7 @@ __version__ = "0.2.0"
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from ._moved import install as _install_moved_paths
 from .exceptions import (
     ConfigError,
     FFAdaptError,
@@ -25,49 +26,62 @@ from .exceptions import (
     URDFError,
 )
 
+_install_moved_paths()  # 0.2 module paths (ffadapt.scenarios.run, ...), deprecated
+
 #: public name -> the module that defines it
 _LAZY = {
-    "Clearance": "collision",
-    "AdaptiveController": "controllers",
-    "Controller": "controllers",
-    "ControlOutput": "controllers",
-    "Measurement": "controllers",
-    "Reference": "controllers",
-    "Dynamics": "dynamics",
-    "compute_dynamics": "dynamics",
-    "Gains": "gains",
-    "FreeFloatingRobot": "model",
-    "JointLimits": "model",
-    "load_paper_chaser": "paper",
-    "Regressor": "regressor",
-    "Run": "runfile",
-    "load_run": "runfile",
-    "save_run": "runfile",
-    "Scenario": "scenarios",
-    "get_scenario": "scenarios",
-    "SimulationResult": "simulation",
-    "Simulator": "simulation",
-    "simulate": "simulation",
+    "FreeFloatingRobot": "robot.model",
+    "JointLimits": "robot.model",
+    "Clearance": "robot.collision",
+    "Dynamics": "dynamics.quantities",
+    "compute_dynamics": "dynamics.quantities",
+    "Regressor": "dynamics.regressor",
+    "Controller": "control.controller",
+    "ControlOutput": "control.controller",
+    "Measurement": "control.signals",
+    "Reference": "control.signals",
+    "AdaptiveController": "control.adaptive",
+    "Gains": "control.gains",
+    "Simulator": "sim.loop",
+    "SimulationResult": "sim.recording",
+    "Run": "analysis.runfile",
+    "load_run": "analysis.runfile",
+    "save_run": "analysis.runfile",
+    "load_paper_chaser": "scenarios.paper",
+    "Scenario": "scenarios.scenario",
+    "get_scenario": "scenarios.catalog",
+    "simulate": "scenarios.run",
 }
 
+#: modules reached by a short name: the paper's numbers and chaser (``ffadapt.scenarios.paper.CHASER_URDF``)
+_MODULES = {"paper": "scenarios.paper"}
+
 if TYPE_CHECKING:
-    from .collision import Clearance
-    from .controllers import AdaptiveController, Controller, ControlOutput, Measurement, Reference
-    from .dynamics import Dynamics, compute_dynamics
-    from .gains import Gains
-    from .model import FreeFloatingRobot, JointLimits
-    from .paper import load_paper_chaser
-    from .regressor import Regressor
-    from .runfile import Run, load_run, save_run
-    from .scenarios import Scenario, get_scenario
-    from .simulation import SimulationResult, Simulator, simulate
+    from .analysis.runfile import Run, load_run, save_run
+    from .control.adaptive import AdaptiveController
+    from .control.controller import Controller, ControlOutput
+    from .control.gains import Gains
+    from .control.signals import Measurement, Reference
+    from .dynamics.quantities import Dynamics, compute_dynamics
+    from .dynamics.regressor import Regressor
+    from .robot.collision import Clearance
+    from .robot.model import FreeFloatingRobot, JointLimits
+    from .scenarios import paper
+    from .scenarios.catalog import get_scenario
+    from .scenarios.paper import load_paper_chaser
+    from .scenarios.run import simulate
+    from .scenarios.scenario import Scenario
+    from .sim.loop import Simulator
+    from .sim.recording import SimulationResult
 
 
 def __getattr__(name: str) -> Any:
-    """Load a public name's module, or a submodule (``ffadapt.paper``), on first use."""
+    """Load a public name's module, or a subpackage (``ffadapt.sim``), on first use."""
     module = _LAZY.get(name)
     if module is not None:
         value = getattr(importlib.import_module(f".{module}", __name__), name)
+    elif name in _MODULES:
+        value = importlib.import_module(f".{_MODULES[name]}", __name__)
     else:
         try:
             value = importlib.import_module(f".{name}", __name__)
@@ -81,7 +95,7 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     """The public names with the loaded ones."""
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_MODULES))
 
 
 __all__ = [
@@ -115,6 +129,7 @@ __all__ = [
     "get_scenario",
     "load_paper_chaser",
     "load_run",
+    "paper",
     "save_run",
     "simulate",
 ]

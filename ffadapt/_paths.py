@@ -1,8 +1,8 @@
 """Locations of the files that ship inside the ffadapt package.
 
-The files are those in ``ffadapt/models`` and ``ffadapt/data``, found with
-:mod:`importlib.resources` so that they are there whether ffadapt runs from a checkout, an
-editable install or a wheel.
+The files are the robots in ``ffadapt/robot/models`` and the default sweep in
+``ffadapt/studies/sweep``, found with :mod:`importlib.resources` so that they are there whether
+ffadapt runs from a checkout, an editable install or a wheel.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 
 
 def package_file(*parts: str) -> Path:
-    """Path of a file shipped in the package, e.g. ``package_file("models", "chaser.urdf")``.
+    """Path of a file shipped in the package: ``package_file("robot", "models", "chaser.urdf")``.
 
     ffadapt is installed as plain files (never zipped), so the resource is a file on disk.
     """
@@ -21,4 +21,4 @@ def package_file(*parts: str) -> Path:
 
 def model_path(name: str) -> Path:
     """Path of a model shipped in ``ffadapt/models/`` (``name`` with or without ``.urdf``)."""
-    return package_file("models", name if name.endswith(".urdf") else f"{name}.urdf")
+    return package_file("robot", "models", name if name.endswith(".urdf") else f"{name}.urdf")

@@ -20,8 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from regression_cases import CASES, DATA_DIR, path_of, simulate_case
 
+from ffadapt.analysis import load_run, save_run
 from ffadapt.exceptions import RunFileError
-from ffadapt.runfile import load_run, save_run
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from ffadapt.exceptions import FFAdaptError
 from ffadapt.outputs import check_output_file
-from ffadapt.studies import DEFAULT_SCALES, noise_study, plot_noise_study
+from ffadapt.studies import noise_study, plot_noise_study
+from ffadapt.studies.noise import DEFAULT_SCALES
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,9 +21,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from ffadapt import compute_dynamics, load_paper_chaser, load_run
-from ffadapt.collision import Clearance
-from ffadapt.model import FreeFloatingRobot
+from ffadapt.analysis import load_run
+from ffadapt.dynamics import compute_dynamics
+from ffadapt.robot import Clearance, FreeFloatingRobot
+from ffadapt.scenarios.paper import load_paper_chaser
 
 
 def neighbour_pair_distance(clearance: Clearance, q: np.ndarray, a: str, b: str) -> float:

@@ -15,8 +15,9 @@ import pinocchio as pin
 import pytest
 from hypothesis import settings
 
-from ffadapt import FreeFloatingRobot, load_paper_chaser
-from ffadapt import urdf as U
+from ffadapt.robot import FreeFloatingRobot, box_link, mount_arm
+from ffadapt.robot import urdf as U
+from ffadapt.scenarios.paper import load_paper_chaser
 
 #: example-robot-data (a dependency of ffadapt) ships its URDFs under the cmeel prefix; its
 #: 6.x wheel has no Python module to ask for the path, so look in site-packages
@@ -47,15 +48,15 @@ def panda_urdf_path() -> Path:
 def build_panda_chaser() -> FreeFloatingRobot:
     """The panda arm on the paper's base satellite (168 kg), holding the paper's target."""
     arm = U.read_urdf(panda_urdf_path())
-    urdf = U.mount_arm(
+    urdf = mount_arm(
         arm,
         "panda_link0",
         PANDA_EE,
-        base=U.box_link(
+        base=box_link(
             "base", 168.0, (1.014, 0.926, 0.828), com=(0.05, 0.0, 0.05), inertia=(21.6, 24.0, 26.4)
         ),
         mount_xyz=(0.3, 0.0, 0.414),
-        target=U.box_link(
+        target=box_link(
             "target",
             140.0,
             (1.014, 0.926, 0.828),

@@ -40,9 +40,8 @@ CASES: dict[str, dict[str, object]] = {
 
 def simulate_case(name: str, backend: str = "python"):
     """Re-simulate one case (on the Python reference by default, as the saved runs were
-    made); returns the :class:`~ffadapt.simulation.SimulationResult`."""
-    from ffadapt.scenarios import practical_scenario
-    from ffadapt.simulation import simulate
+    made); returns the :class:`~ffadapt.scenarios.run.SimulationResult`."""
+    from ffadapt.scenarios import practical_scenario, simulate
 
     settings = dict(CASES[name])
     adapt = bool(settings.pop("adapt"))

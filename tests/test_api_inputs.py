@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ffadapt
-from ffadapt import FFAdaptError
+from ffadapt.exceptions import FFAdaptError
 
 BAD = st.sampled_from(
     [None, "x", "", 5, -1, 0, 1e300, math.nan, math.inf, True, [], [1, 2], {}, object(),
@@ -74,7 +74,7 @@ def _cases(e: dict[str, Any]) -> dict[str, tuple[Callable[..., Any], list[Any]]]
         "Regressor": (ffadapt.Regressor, [robot]),
         "FreeFloatingRobot.from_urdf": (
             lambda p, ee, t: ffadapt.FreeFloatingRobot.from_urdf(p, ee, target_link=t),
-            [ffadapt.paper.CHASER_URDF, "ee", "target"],
+            [ffadapt.scenarios.paper.CHASER_URDF, "ee", "target"],
         ),
         "robot.to_inverted": (robot.to_inverted, [np.r_[np.zeros(6), 1.0, np.zeros(7)]]),
         "load_run": (ffadapt.load_run, [os.devnull]),

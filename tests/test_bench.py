@@ -15,11 +15,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import FreeFloatingRobot
-from ffadapt.bench import TARGETS
-from ffadapt.bench_cases import synthetic_arm_urdf
 from ffadapt.cli import main
-from ffadapt.regressor import Regressor
+from ffadapt.dynamics import Regressor
+from ffadapt.robot import FreeFloatingRobot
+from ffadapt.studies.bench import TARGETS
+from ffadapt.studies.bench_cases import synthetic_arm_urdf
 
 TOP_LEVEL = (
     "controller_floor_ratio",
@@ -51,7 +51,7 @@ def test_bench_quick_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[s
     for t in r["targets"].values():
         assert isinstance(t["met"], bool)
     assert r["machine"]["cores"] >= 1 and r["machine"]["pinocchio"] == pin.__version__
-    from ffadapt import compiled
+    from ffadapt.sim import compiled
 
     if compiled.is_available():  # the compiled figures on top, the Python ones beside them
         assert r["backend"] == "compiled" and r["floor_timed_in"] == "C++ loop"

@@ -68,7 +68,7 @@ def test_urdf_magnitudes_beyond_any_body_are_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], edit: tuple[str, str], words: str
 ) -> None:
     """Finite but absurd numbers (they ended in 'SVD did not converge')."""
-    from ffadapt.paper import CHASER_URDF
+    from ffadapt.scenarios.paper import CHASER_URDF
 
     text = CHASER_URDF.read_text()
     assert edit[0] in text  # the premise: the shipped chaser holds the edited value
@@ -296,9 +296,8 @@ def test_an_ignored_sigint_stays_ignored(tmp_path: Path) -> None:
 def test_rows_are_counted_as_the_simulators_count_steps() -> None:
     """0.0096 s at 1 ms is 10 steps, two rows at 10 ms: accepted by both backends alike
     (the check used the raw duration and called it the start only)."""
-    from ffadapt import ConfigError
-    from ffadapt.scenarios import practical_scenario
-    from ffadapt.simulation import simulate
+    from ffadapt.exceptions import ConfigError
+    from ffadapt.scenarios import practical_scenario, simulate
 
     sc = practical_scenario()
     for backend in ("python", "auto"):

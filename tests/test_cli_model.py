@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ffadapt import compute_dynamics, load_paper_chaser, paper
 from ffadapt.cli import main
+from ffadapt.dynamics import compute_dynamics
+from ffadapt.scenarios import paper
+from ffadapt.scenarios.paper import load_paper_chaser
 
 URDF_ORDER = ", ".join(f"joint{i}" for i in range(1, 8))
 INVERTED_ORDER = ", ".join(f"joint{i}" for i in range(7, 0, -1))
@@ -37,7 +39,7 @@ def test_model_summary(capsys: pytest.CaptureFixture[str]) -> None:
     H = compute_dynamics(robot, q_i, np.zeros(6 + robot.n)).H
     assert summary_cond(out) == pytest.approx(np.linalg.cond(H), rel=1e-3)  # %.4g rounding
     # the clearance at the start, as printed (4 significant digits), and its pair
-    from ffadapt.collision import Clearance
+    from ffadapt.robot import Clearance
 
     distance, pair = Clearance(robot).at(q_b)
     match = re.search(r"clearance = ([0-9.e+-]+) m \((\w+) - (\w+);", out)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ffadapt.analysis import load_run
 from ffadapt.cli import main
-from ffadapt.runfile import load_run
 
 SHORT = ["--duration", "0.05", "--quiet"]
 

@@ -11,10 +11,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt.controllers import Measurement, Reference
-from ffadapt.metrics import orientation_error_angle, position_error
-from ffadapt.scenarios import practical_scenario
-from ffadapt.simulation import Simulator, simulate
+from ffadapt.analysis import orientation_error_angle, position_error
+from ffadapt.control import Measurement, Reference
+from ffadapt.scenarios import practical_scenario, simulate
+from ffadapt.sim import Simulator
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def test_paper_lyapunov_function_is_the_certified_one_minimised_over_s(scenario)
     share the parameter term, and for a given s_q the smallest s_full^T H s_full over s is
     s_q^T H* s_q (Schur complement), reached at s = -H_e^-1 H_em s_q: so V >= V_15 on every
     recorded row, and the two agree where H_e s + H_em s_q = 0."""
-    from ffadapt.simulation import lyapunov_functions
+    from ffadapt.sim import lyapunov_functions
 
     res = simulate(scenario, adapt=True, duration=1.0)
     V, V15 = res.run.lyapunov, res.run.lyapunov_paper
@@ -117,7 +117,7 @@ def test_a_misbehaving_controller_stops_the_run_and_keeps_it(
     """A controller that raises or returns outputs of the wrong size or non-finite torques
     ends the run at that instant with the category and a message naming it; the rows
     simulated until then are kept in a valid run."""
-    from ffadapt.controllers import AdaptiveController, ControlOutput
+    from ffadapt.control import AdaptiveController, ControlOutput
     from ffadapt.exceptions import SingularityError
 
     class Faulty(AdaptiveController):

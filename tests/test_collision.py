@@ -1,4 +1,4 @@
-"""Clearance between the robot's bodies (ffadapt.collision): signed distances against
+"""Clearance between the robot's bodies (ffadapt.robot.collision): signed distances against
 hand-computed ones, invariance under a rigid motion of the whole robot, neighbours left out,
 the shipped chaser's start, robots without shapes, and collision meshes that cannot be
 loaded."""
@@ -11,10 +11,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import URDFError, load_paper_chaser, paper
 from ffadapt.cli import main
-from ffadapt.collision import Clearance
-from ffadapt.model import FreeFloatingRobot
+from ffadapt.exceptions import URDFError
+from ffadapt.robot import Clearance, FreeFloatingRobot
+from ffadapt.scenarios import paper
+from ffadapt.scenarios.paper import load_paper_chaser
 
 INERTIAL = (
     '<inertial><mass value="1.0"/>'
@@ -215,8 +216,7 @@ def test_model_cli_refuses_an_unloadable_collision_mesh(
 def test_a_run_records_its_clearance_and_closest_pair() -> None:
     """simulate() fills the run file's clearance from the recorded rows (the same numbers as
     Clearance.along on them) and puts the closest approach into the metadata."""
-    from ffadapt.scenarios import practical_scenario
-    from ffadapt.simulation import simulate
+    from ffadapt.scenarios import practical_scenario, simulate
 
     scenario = practical_scenario()
     run = simulate(scenario, adapt=True, duration=0.05).run
@@ -248,7 +248,7 @@ def _overlapping_scenario():
 def test_an_interpenetrating_run_is_reported_in_the_summary_and_the_log(tmp_path: Path) -> None:
     import json
 
-    from ffadapt.comparison import run_comparison
+    from ffadapt.studies import run_comparison
 
     lines: list[str] = []
     run_comparison(_overlapping_scenario(), tmp_path / "o", duration=0.02, log=lines.append)
@@ -267,8 +267,8 @@ def test_an_interpenetrating_run_is_reported_in_the_summary_and_the_log(tmp_path
 def test_a_clear_run_logs_no_overlap_and_reports_its_clearance(tmp_path: Path) -> None:
     import json
 
-    from ffadapt.comparison import run_comparison
     from ffadapt.scenarios import practical_scenario
+    from ffadapt.studies import run_comparison
 
     lines: list[str] = []
     run_comparison(practical_scenario(), tmp_path / "c", duration=0.02, log=lines.append)
@@ -283,8 +283,7 @@ def test_the_default_comparison_keeps_two_centimetres_over_the_whole_run() -> No
     """The scene's promise (docs/modelling.md): both runs of the default ``ffadapt
     simulate`` (practical, 32 s) keep every pair of non-neighbouring bodies at least 2 cm
     apart in every recorded row (measured 5.7 cm), and finish."""
-    from ffadapt.scenarios import practical_scenario
-    from ffadapt.simulation import simulate
+    from ffadapt.scenarios import practical_scenario, simulate
 
     sc = practical_scenario()
     for adapt in (True, False):
@@ -298,9 +297,8 @@ def test_a_run_of_a_robot_whose_meshes_do_not_load_keeps_going_without_clearance
     tmp_path: Path,
 ) -> None:
     """simulate() warns and records NaN rather than losing the run."""
-    from ffadapt.collision import ClearanceWarning
-    from ffadapt.scenarios import practical_scenario
-    from ffadapt.simulation import simulate
+    from ffadapt.robot import ClearanceWarning
+    from ffadapt.scenarios import practical_scenario, simulate
 
     text = paper.CHASER_URDF.read_text(encoding="utf-8")
     start = text.index("<collision>", text.index('<link name="link3">'))

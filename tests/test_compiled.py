@@ -33,12 +33,11 @@ import numpy as np
 import pytest
 from conftest import build_panda_chaser
 
-from ffadapt import compiled
 from ffadapt.cli import main
-from ffadapt.controllers import AdaptiveController, Measurement
+from ffadapt.control import AdaptiveController, Measurement
 from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
-from ffadapt.scenarios import paper_scenario, practical_scenario
-from ffadapt.simulation import simulate
+from ffadapt.scenarios import paper_scenario, practical_scenario, simulate
+from ffadapt.sim import compiled
 
 pytestmark = pytest.mark.skipif(
     not compiled.is_available(), reason=compiled.unavailable_reason() or "core not built"
@@ -122,7 +121,7 @@ def test_regressor_agrees(name, paper_chaser, panda_chaser, rng) -> None:
     """effort, [Y; Z]^T u, H(a) and (W, [Y; Z]) at random states and references: the same
     identity and parameter order as the Python regressor (round-off of 13x13 products of
     entries up to ~1e3: 1e-11 relative)."""
-    from ffadapt.regressor import Regressor
+    from ffadapt.dynamics import Regressor
 
     robot = paper_chaser if name == "paper" else panda_chaser
     reg = Regressor(robot)
@@ -244,8 +243,7 @@ def test_non_finite_stop_is_the_same(practical) -> None:
     runs = []
     for backend in ("python", "compiled"):
         ctrl = practical.controller()
-        from ffadapt.compiled import CompiledSimulator
-        from ffadapt.simulation import Simulator
+        from ffadapt.sim import CompiledSimulator, Simulator
 
         cls = Simulator if backend == "python" else CompiledSimulator
         sim = cls(practical.robot, practical.plant_model(), ctrl, practical.trajectory(),
@@ -260,7 +258,7 @@ def test_non_finite_stop_is_the_same(practical) -> None:
 def test_interrupt_stops_the_compiled_run(practical) -> None:
     """Ctrl-C during a compiled run (SIGINT raised from the progress hook, which the core
     polls) stops it as interrupted, keeping the rows, with the Python loop's message."""
-    from ffadapt.compiled import CompiledSimulator
+    from ffadapt.sim import CompiledSimulator
 
     sim = CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
                             practical.trajectory(), dt=1e-3, record_dt=0.01)  # fmt: skip
@@ -301,7 +299,7 @@ def test_dense_and_non_uniform_gains_agree(practical, mode) -> None:
     """Λ_q non-uniform and coupled (its URDF order matters), Γ⁻¹ with off-diagonal
     entries: the core's dense products (a diagonal gain takes a diagonal path) and its
     reversal of Λ_q into the inverted chain's order agree with the reference."""
-    from ffadapt.gains import Gains
+    from ffadapt.control import Gains
 
     g = practical.gains
     n, p = g.n, g.Gamma_inv.shape[0]
@@ -320,9 +318,8 @@ def test_dense_and_non_uniform_gains_agree(practical, mode) -> None:
 def test_models_the_core_lacks_are_refused_and_auto_falls_back(practical, model) -> None:
     """Sensors, actuators and an excited circle run on Python: ``compiled`` refuses them in
     one line, ``auto`` takes Python."""
-    from ffadapt.actuators import ActuatorModel
-    from ffadapt.scenarios import PAPER_EXCITATION
-    from ffadapt.sensors import SensorNoise
+    from ffadapt.scenarios.catalog import PAPER_EXCITATION
+    from ffadapt.sim import ActuatorModel, SensorNoise
 
     changes = {
         "sensors": {"sensors": SensorNoise.servicer(), "mode": "sampled", "control_rate": 1e3},
@@ -355,7 +352,7 @@ def test_unknown_backend_is_refused(practical) -> None:
 
 def test_bad_start_is_refused_before_entering_the_core(practical) -> None:
     """The Python path's checks, the same one-line StateError."""
-    from ffadapt.compiled import CompiledSimulator
+    from ffadapt.sim import CompiledSimulator
 
     sim = CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
                             practical.trajectory(), dt=1e-3)  # fmt: skip

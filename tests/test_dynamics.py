@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import FreeFloatingRobot, compute_dynamics
-from ffadapt.dynamics import kinetic_energy, spatial_momentum_world
+from ffadapt.dynamics import compute_dynamics, kinetic_energy, spatial_momentum_world
+from ffadapt.robot import FreeFloatingRobot
 
 N_STATES = 20  # random states per robot and check
 EPS = np.finfo(float).eps

@@ -7,14 +7,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import ConfigError
-from ffadapt.excitation import (
+from ffadapt.analysis import (
     excitation_measure,
     parameter_scales,
     scaled_parameter_errors,
     weighted_parameter_error,
 )
-from ffadapt.trajectory import Excitation, InclinedCircle
+from ffadapt.exceptions import ConfigError
+from ffadapt.sim import Excitation, InclinedCircle
 
 EXCITATION = Excitation(0.05, 0.13, (0.2, 0.15, 0.25), (0.11, 0.17, 0.07), ramp=2.0)
 
@@ -61,7 +61,7 @@ def test_bad_excitation_is_refused(kwargs) -> None:
 def test_parameter_scales_and_weighted_error(paper_chaser) -> None:
     """Scales per body: m, m ρ for m c, m ρ² for the inertias (ρ the radius of gyration):
     the truth has error 0; an estimate off by one scale in every entry has error 1."""
-    from ffadapt.regressor import Regressor
+    from ffadapt.dynamics import Regressor
 
     a = Regressor(paper_chaser).parameters_from_urdf()
     s = parameter_scales(a)
@@ -93,8 +93,7 @@ def test_paper_excited_excites_more_than_the_plain_circle() -> None:
     """The excitation of ``paper-excited`` raises the windowed Gram measure of the
     regressor along the run: over 6 s from the same start, its largest value is ten times
     the plain circle's (measured 29 times: 9.7e-5 against 3.4e-6)."""
-    from ffadapt.scenarios import get_scenario
-    from ffadapt.simulation import simulate
+    from ffadapt.scenarios import get_scenario, simulate
 
     measures = {
         name: np.nanmax(simulate(get_scenario(name), duration=6.0).run.excitation)

@@ -29,10 +29,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ffadapt import FFAdaptError, FreeFloatingRobot, RunFileError, paper
 from ffadapt._capture import native_stderr
+from ffadapt.analysis import load_run, save_run
 from ffadapt.cli import main
-from ffadapt.runfile import load_run, save_run
+from ffadapt.exceptions import FFAdaptError, RunFileError
+from ffadapt.robot import FreeFloatingRobot
+from ffadapt.scenarios import paper
 
 FIXTURES = [HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
 
@@ -241,7 +243,7 @@ def tomls(draw: st.DrawFn) -> str:
 @settings(max_examples=examples(80), suppress_health_check=FIXTURES)
 @given(text=tomls())
 def test_any_sweep_config_loads_or_is_refused_in_one_line(tmp_path: Path, text: str) -> None:
-    from ffadapt import sweep
+    from ffadapt.studies import sweep
 
     path = tmp_path / "c.toml"
     path.write_text(text, encoding="utf-8")

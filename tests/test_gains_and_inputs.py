@@ -13,11 +13,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import ConfigError, FFAdaptError, GainError, SingularityError, StateError
-from ffadapt.controllers import AdaptiveController, Measurement, Reference
-from ffadapt.gains import Gains
-from ffadapt.orientation import orientation_error, orientation_error_rate
-from ffadapt.parameters import PARAM_NAMES
+from ffadapt.control import AdaptiveController, Gains, Measurement, Reference
+from ffadapt.dynamics import PARAM_NAMES, orientation_error, orientation_error_rate
+from ffadapt.exceptions import ConfigError, FFAdaptError, GainError, SingularityError, StateError
 from ffadapt.scenarios import Scenario, practical_scenario
 
 GAIN_SIZES = {"K_v": 6, "Lambda": 6, "Lambda_q": 7, "Gamma_inv": 20}

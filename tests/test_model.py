@@ -14,8 +14,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import FreeFloatingRobot
 from ffadapt.dynamics import center_of_mass, kinetic_energy, spatial_momentum_world
+from ffadapt.robot import FreeFloatingRobot
 
 N_STATES = 20  # random states per robot and check
 

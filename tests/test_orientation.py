@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt.orientation import orientation_error, orientation_error_rate, quaternion_rate
+from ffadapt.dynamics import orientation_error, orientation_error_rate, quaternion_rate
 
 N_DRAWS = 50
 EPS = np.finfo(float).eps

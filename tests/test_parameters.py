@@ -15,22 +15,25 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import StateError
-from ffadapt.gains import PAPER_GAMMA_INV_BASE, PAPER_GAMMA_INV_TARGET, Gains
-from ffadapt.parameters import (
+from ffadapt.control import Gains
+from ffadapt.control.gains import PAPER_GAMMA_INV_BASE, PAPER_GAMMA_INV_TARGET
+from ffadapt.dynamics import (
     BODY_PARAMETER_NAMES,
-    PAPER_ORDER,
-    PAPER_TO_PINOCCHIO,
     PARAM_NAMES,
-    describe,
     dynamic_to_physical,
     gamma_inv_from_paper,
     is_physical,
     physical_to_dynamic,
+)
+from ffadapt.dynamics.parameters import (
+    PAPER_ORDER,
+    PAPER_TO_PINOCCHIO,
+    describe,
     spatial_inertia_matrix,
     transform_dynamic_parameters,
     transform_matrix,
 )
+from ffadapt.exceptions import StateError
 from ffadapt.scenarios import planned_parameters
 
 N_DRAWS = 50  # random bodies / frames per check
@@ -304,7 +307,7 @@ def test_planned_parameters(paper_chaser) -> None:
     """§IV: the shipped URDF is the real system (base 0.8 x Table III, target Table IV, CoM
     offsets of Tables V and VI); the planned model has the target zero and the base of
     Table III with its CoM at the geometric centre."""
-    from ffadapt.regressor import Regressor
+    from ffadapt.dynamics import Regressor
 
     a_true = Regressor(paper_chaser).parameters_from_urdf()
     truth = describe(a_true)

@@ -8,10 +8,10 @@ import sys
 
 
 def test_importing_the_figures_keeps_the_backend() -> None:
-    # a fresh process: this one may have imported ffadapt.plots already
+    # a fresh process: this one may have imported ffadapt.analysis.plots already
     code = (
         "import matplotlib; before = matplotlib.get_backend(); "
-        "import ffadapt.plots, ffadapt.sweep; "
+        "import ffadapt.analysis.plots, ffadapt.studies.sweep; "
         "print(before, matplotlib.get_backend(), 'matplotlib.pyplot' in __import__('sys').modules)"
     )
     env = {**os.environ, "MPLBACKEND": "svg"}  # any non-default backend that needs no display

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from regression_cases import CASES, path_of, simulate_case
 
-from ffadapt.runfile import load_run
+from ffadapt.analysis import load_run
 
 ATOL_POSE = 1e-9  # [m], [quaternion units]
 ATOL_JOINT = 1e-9  # [rad], [rad/s]
@@ -36,7 +36,7 @@ def _compare(saved, new) -> dict[str, float]:
 
 
 def _backends() -> list:
-    from ffadapt import compiled
+    from ffadapt.sim import compiled
 
     skip = pytest.mark.skipif(not compiled.is_available(), reason=compiled.unavailable_reason())
     return ["python", pytest.param("compiled", marks=skip)]
@@ -62,9 +62,8 @@ def test_resimulation_matches_saved_run(name: str, backend: str) -> None:
 def test_tolerance_detects_a_change() -> None:
     """A small change of the controller (Λ_q by 1 %) moves the run far beyond the
     tolerances: the comparison can fail."""
-    from ffadapt.gains import Gains
-    from ffadapt.scenarios import practical_scenario
-    from ffadapt.simulation import simulate
+    from ffadapt.control import Gains
+    from ffadapt.scenarios import practical_scenario, simulate
 
     name = "practical_continuous_adaptive"
     saved = load_run(path_of(name))

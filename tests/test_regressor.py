@@ -20,9 +20,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import FreeFloatingRobot
-from ffadapt.parameters import is_physical, physical_to_dynamic
-from ffadapt.regressor import Regressor
+from ffadapt.dynamics import Regressor, is_physical, physical_to_dynamic
+from ffadapt.robot import FreeFloatingRobot
 from ffadapt.scenarios import planned_parameters
 
 N_STATES = 20  # random states per robot and check

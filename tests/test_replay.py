@@ -34,9 +34,10 @@ import pytest
 
 from ffadapt import cli
 from ffadapt import replay as R
+from ffadapt.analysis import load_run, save_run
+from ffadapt.analysis.runfile import NUM_PARAMS
 from ffadapt.exceptions import ConfigError, RunFileError, URDFError
-from ffadapt.paper import CHASER_URDF, load_paper_chaser
-from ffadapt.runfile import NUM_PARAMS, load_run, save_run
+from ffadapt.scenarios.paper import CHASER_URDF, load_paper_chaser
 
 REPO = Path(__file__).resolve().parent.parent
 PHI0 = np.array([0.0, -0.6, 0.0, -1.2, 0.0, -0.6, 0.0])  # [rad] leaning away from the camera
@@ -253,7 +254,7 @@ def test_interpenetrating_bodies_are_drawn_red_while_they_overlap(
     red, posed as the bodies, visible in exactly those frames; the legend says so. (The
     synthetic run's bodies do not overlap: the collision check is told they do between
     t = 1 s and t = 2 s.)"""
-    from ffadapt.collision import Clearance
+    from ffadapt.robot import Clearance
 
     shutil.copy(CHASER_URDF, tmp_path / "robot.urdf")
     run = synthetic_run(3.0, 0.05)

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from ffadapt.analysis import Run, load_run, save_run
+from ffadapt.analysis.runfile import KEYS, METADATA_FIELDS, NUM_PARAMS
 from ffadapt.exceptions import RunFileError
-from ffadapt.runfile import KEYS, METADATA_FIELDS, NUM_PARAMS, Run, load_run, save_run
 
 N, n = 10, 7
 

@@ -14,10 +14,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import ConfigError
-from ffadapt.actuators import ActuatorModel, Actuators
-from ffadapt.sensors import SensorModel, SensorNoise
-from ffadapt.simulation import Simulator, simulate
+from ffadapt.exceptions import ConfigError
+from ffadapt.scenarios import simulate
+from ffadapt.sim import ActuatorModel, Actuators, SensorModel, SensorNoise, Simulator
 
 PERIOD = 1e-3  # [s] control period of the sampled runs
 
@@ -212,10 +211,10 @@ def test_acceleration_based_rival_identifies_the_parameters_with_exact_measureme
     estimator identifies the masses, the target's centre of mass and principal inertias from
     the dynamics of an exciting trajectory within 2 s (measured: 0.2 % on the masses; the
     paper's law (13) moves the target mass by a few kg in that time)."""
-    from ffadapt.controllers.acceleration_based import AccelerationBasedController
-    from ffadapt.parameters import describe
+    from ffadapt.control import AccelerationBasedController
+    from ffadapt.dynamics.parameters import describe
     from ffadapt.scenarios import practical_sampled_scenario
-    from ffadapt.trajectory import Excitation
+    from ffadapt.sim import Excitation
 
     sc = practical_sampled_scenario()
     ex = Excitation(0.03, 0.1, (0.05, 0.05, 0.05), (0.11, 0.17, 0.23), ramp=0.5)
@@ -240,7 +239,7 @@ def test_saturated_samples_are_counted_into_the_summary(practical, tmp_path) -> 
     import dataclasses
     import json
 
-    from ffadapt.comparison import run_comparison
+    from ffadapt.studies import run_comparison
 
     LIMIT = 1e-3  # [N m]
     robot = practical.robot

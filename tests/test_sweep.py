@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ffadapt import ConfigError, Interrupted, paper
-from ffadapt import sweep as S
 from ffadapt.cli import main
+from ffadapt.exceptions import ConfigError, Interrupted
+from ffadapt.scenarios import paper
+from ffadapt.studies import sweep as S
 
 N = 6  # draws of the small sweeps
 
@@ -175,7 +176,7 @@ def test_draw_i_is_the_ith_spawned_child(config: S.SweepConfig) -> None:
 
 
 def test_draws_are_rigid_bodies(tmp_path: Path) -> None:
-    from ffadapt.parameters import is_physical
+    from ffadapt.dynamics import is_physical
 
     # ranges where about a third of the independent triples violate the triangle inequality
     c = S.load_config(
@@ -330,7 +331,7 @@ def test_a_dying_worker_loses_nothing(config: S.SweepConfig, tmp_path: Path) -> 
 
 def test_default_evaluator_keeps_its_fingerprint_name(config: S.SweepConfig) -> None:
     # parts written when the sweep was one module name it so; they must still resume
-    assert S.run._qualified_name(S.simulate_draw) == "ffadapt.sweep.simulate_draw"
+    assert S.run._qualified_name(S.simulate_draw) == "ffadapt.studies.sweep.simulate_draw"
     assert S.run._qualified_name(fake_evaluate) == f"{__name__}.fake_evaluate"
 
 

@@ -14,8 +14,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffadapt import FFAdaptError, FreeFloatingRobot, ModelError, URDFError, compute_dynamics, paper
-from ffadapt.urdf import UnlimitedJointWarning
+from ffadapt.dynamics import compute_dynamics
+from ffadapt.exceptions import FFAdaptError, ModelError, URDFError
+from ffadapt.robot import FreeFloatingRobot, UnlimitedJointWarning
+from ffadapt.scenarios import paper
 
 CHASER = paper.CHASER_URDF.read_text(encoding="utf-8")
 LINK_INERTIA = '<inertia ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"/>'
@@ -207,7 +209,7 @@ def test_too_large_urdfs_are_refused_before_pinocchio(tmp_path: Path) -> None:
     from the joint count, in milliseconds."""
     import time
 
-    from ffadapt import urdf as U
+    from ffadapt.robot import urdf as U
 
     path = write(tmp_path, _chain(U.MAX_MOVABLE_JOINTS + 1))
     t0 = time.perf_counter()
@@ -224,7 +226,7 @@ def test_too_large_urdfs_are_refused_before_pinocchio(tmp_path: Path) -> None:
 def test_urdfdom_messages_do_not_reach_stderr(capfd: pytest.CaptureFixture[str]) -> None:
     """What Pinocchio's URDF parser prints on file descriptor 2 is folded into the one-line
     error instead (here a joint whose child link is missing, which only urdfdom sees)."""
-    from ffadapt.model import _pin_model
+    from ffadapt.robot.model import _pin_model
 
     xml = (
         '<robot name="r"><link name="a"/><joint name="j" type="fixed"><parent link="a"/>'

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ffadapt import StateError
+from ffadapt.exceptions import StateError
 from ffadapt.validation import check_vector, finite_or_null
 
 

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .. import urdf as U
 from .._capture import native_stderr
+from ..analysis.runfile import RUN_FILE_NAME, Run, load_run
 from ..exceptions import RunFileError, URDFError
-from ..runfile import RUN_FILE_NAME, Run, load_run
+from ..robot import urdf as U
 
 #: the URDF a run directory holds (written by ``ffadapt simulate``)
 URDF_FILE_NAME = "robot.urdf"

@@ -23,8 +23,8 @@ import pinocchio as pin
 from meshcat.animation import Animation, AnimationFrameVisualizer
 from pinocchio.visualize import MeshcatVisualizer
 
+from ..analysis.runfile import Run
 from ..exceptions import ConfigError
-from ..runfile import Run
 from .inputs import ReplayRun, auto_stride, load_visual_model
 
 #: free space between the runs of a comparison
@@ -97,7 +97,7 @@ class _Overlap:
     """The collision shapes of the bodies that interpenetrate in some frame of a run.
 
     Drawn red and shown only in the frames where their body overlaps another (the run file's
-    ``clearance`` < 0 says which frames; the pairs come from :mod:`ffadapt.collision`).
+    ``clearance`` < 0 says which frames; the pairs come from :mod:`ffadapt.robot.collision`).
 
     Args:
         run: the run.
@@ -106,8 +106,8 @@ class _Overlap:
     """
 
     def __init__(self, run: Run, urdf: Path, frames: np.ndarray) -> None:
-        from ..collision import clearance_of
-        from ..model import FreeFloatingRobot
+        from ..robot.collision import clearance_of
+        from ..robot.model import FreeFloatingRobot
 
         self.clearance = clearance_of(
             FreeFloatingRobot.from_urdf(urdf, run.ee_link, base_link=run.metadata.get("base_link"))

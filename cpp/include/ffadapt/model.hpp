@@ -12,14 +12,14 @@
 namespace ffadapt
 {
   /// \brief The inverted chain (free-flyer root at the end-effector body) parsed from the
-  ///        re-rooted URDF XML that the Python side writes (ffadapt.model: one re-rooting
+  ///        re-rooted URDF XML that the Python side writes (ffadapt.robot.model: one re-rooting
   ///        implementation), in orbit (zero gravity), with the given body inertias.
   ///
   /// The inertias are given, not re-derived from the XML, so that one XML serves the
   /// known-link model of the regressor and the true plant alike, bit for bit as Python's
   /// Pinocchio models hold them.
   ///
-  /// \param[in] xml URDF XML of the inverted chain (ffadapt.urdf.to_xml(robot.inverted_urdf)).
+  /// \param[in] xml URDF XML of the inverted chain (ffadapt.robot.urdf.to_xml(robot.inverted_urdf)).
   /// \param[in] inertias (njoints, 10): per joint, mass, lever (3), rotational inertia about the
   ///            centre of mass (xx, xy, yy, xz, yz, zz); row 0 (the universe) is not used.
   ///

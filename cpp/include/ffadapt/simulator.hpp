@@ -56,7 +56,7 @@ namespace ffadapt
     Recorder record;
     bool complete = true;
     std::string message;     ///< "" if complete
-    std::string stop_reason; ///< one of ffadapt.runfile.STOP_REASONS, "" if complete
+    std::string stop_reason; ///< one of ffadapt.analysis.runfile.STOP_REASONS, "" if complete
     long steps = 0;          ///< integration steps taken
     double wall_time = 0.0;  ///< [s]
   };

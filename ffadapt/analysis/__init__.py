@@ -1,0 +1,35 @@
+"""Analysis of runs: the run file (read, validated, written), tracking and estimation metrics,
+excitation and parameter errors, the paper's Figs. 4-6.
+
+Imports only :mod:`ffadapt.sim` (the run-file schema), :mod:`ffadapt.dynamics`,
+:mod:`ffadapt.robot` and the foundation.
+"""  # noqa: D205
+
+from .excitation import (
+    excitation_measure,
+    motion_regressors,
+    parameter_scales,
+    scaled_parameter_errors,
+    weighted_parameter_error,
+)
+from .metrics import orientation_error_angle, position_error, summarize
+from .plots import figure_names, write_figures
+from .runfile import RUN_FILE_NAME, STOP_REASONS, Run, load_run, save_run
+
+__all__ = [
+    "RUN_FILE_NAME",
+    "STOP_REASONS",
+    "Run",
+    "excitation_measure",
+    "figure_names",
+    "load_run",
+    "motion_regressors",
+    "orientation_error_angle",
+    "parameter_scales",
+    "position_error",
+    "save_run",
+    "scaled_parameter_errors",
+    "summarize",
+    "weighted_parameter_error",
+    "write_figures",
+]

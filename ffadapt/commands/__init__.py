@@ -1,1 +1,0 @@
-"""Subcommands of the ``ffadapt`` CLI, one module each (``register(subparsers)``)."""

@@ -1,0 +1,257 @@
+"""A scenario: everything a closed-loop run needs besides the controller's own choices.
+
+:class:`Scenario` holds the robot, the true and planned parameters, the start, the circle's
+settings, the gains, the steps, the sensor and actuator models and the runs a comparison
+holds; every field is checked where it enters (its constructor). The named scenarios are in
+:mod:`ffadapt.scenarios.catalog`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..control.acceleration_based import AccelerationBasedController
+from ..control.adaptive import AdaptiveController
+from ..control.gains import Gains
+from ..dynamics.parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
+from ..dynamics.regressor import Regressor
+from ..exceptions import ConfigError
+from ..robot.model import FreeFloatingRobot
+from ..sim.actuators import ActuatorModel
+from ..sim.sensors import SensorNoise
+from ..sim.trajectory import InclinedCircle
+from ..validation import check_type, check_vector, real
+
+#: the runs a comparison may hold: the paper's adaptive controller, the acceleration-based
+#: rival (:mod:`ffadapt.control.acceleration_based`) and the non-adaptive baseline
+RUN_LABELS = ("adaptive", "acceleration_based", "non_adaptive")
+
+
+def planned_parameters(a_true: np.ndarray, true_base_ratio: float = 0.8) -> np.ndarray:
+    """The §IV planned model (the controller's initial estimate) from the true parameters.
+
+    Target parameters zero; base mass and inertia (about its centre of mass) the true ones
+    divided by ``true_base_ratio`` (the real base is "0.8 times smaller" than the planned one),
+    centre of mass at the base's geometric centre (its link origin). For the paper's chaser
+    (true base 134.4 kg) that is Table III: 168 kg, diag(21.6, 24.0, 26.4) kg m^2.
+    """
+    if not (np.isfinite(true_base_ratio) and true_base_ratio > 0):
+        raise ConfigError(f"true_base_ratio must be a positive number, got {true_base_ratio}")
+    m, _, Ic = dynamic_to_physical(a_true[:10])
+    base = physical_to_dynamic(m / true_base_ratio, np.zeros(3), Ic / true_base_ratio)
+    return np.concatenate([base, np.zeros(10)])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a closed-loop run needs besides the controller's own choices.
+
+    Attributes:
+        name: scenario name.
+        robot: the chaser (geometry; its uncertain links' URDF inertials are the default
+            ``a_true``).
+        phi0: (n,) initial joint angles, URDF order and sign [rad].
+        base_pose0: (7,) initial base pose (x y z qx qy qz qw).
+        a_true: (20,) true parameters of base and target (the plant).
+        a_nominal: (20,) planned parameters (the controller's initial estimate).
+        gains: controller gains.
+        circle: dict of :class:`~ffadapt.sim.trajectory.InclinedCircle` settings (radius,
+            inclination, period, ramp, direction); start and orientation come from the start.
+        duration: [s]. dt: integration step [s]. mode: "continuous" or "sampled".
+        control_rate: [Hz] (sampled mode). record_dt: spacing of recorded rows [s].
+        reading: controller reading ("exact" or "printed"). dls_damping: [kg m].
+        nullspace_gain, centering_gain: the controller's null-space term (K_n [1/s], K_c
+            [rad^2/s]; docs/controller.md).
+        sensors, sensor_seed: what the controller measures (:class:`~ffadapt.sim.sensors.SensorNoise`,
+            sampled mode) and the noise's seed; None: the exact state.
+        actuators: between command and applied torque
+            (:class:`~ffadapt.sim.actuators.ActuatorModel`); None: the command as it is.
+        excitation_window: window of the run file's excitation measure [s]
+            (:mod:`ffadapt.analysis.excitation`).
+        runs: the controllers ``ffadapt simulate`` compares, by label
+            (:data:`RUN_LABELS`, :meth:`Scenario.make_controller`).
+    """
+
+    name: str
+    robot: FreeFloatingRobot = field(compare=False, repr=False)
+    phi0: np.ndarray
+    base_pose0: np.ndarray
+    a_true: np.ndarray
+    a_nominal: np.ndarray
+    gains: Gains
+    circle: dict[str, Any]
+    duration: float = 20.0
+    dt: float = 1e-3
+    mode: str = "continuous"
+    control_rate: float | None = None
+    record_dt: float | None = 0.01
+    reading: str = "exact"
+    dls_damping: float = 1e-6
+    nullspace_gain: float = 2.0
+    centering_gain: float = 0.5
+    sensors: SensorNoise | None = None
+    sensor_seed: int = 0
+    actuators: ActuatorModel | None = None
+    excitation_window: float = 5.0
+    runs: tuple[str, ...] = ("adaptive", "non_adaptive")
+    regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        """Check every field where it enters.
+
+        A scenario made or changed with bad values is refused with a :class:`ConfigError`
+        naming the field.
+        """
+        check_type(self.name, str, "scenario name")
+        check_type(self.robot, FreeFloatingRobot, "robot")
+        check_type(self.gains, Gains, "gains")
+        n, p = self.robot.n, 10 * (2 if self.robot.target_link else 1)
+        for field_name, size in (("phi0", n), ("base_pose0", 7), ("a_true", p), ("a_nominal", p)):
+            object.__setattr__(
+                self, field_name, check_vector(getattr(self, field_name), size, field_name)
+            )
+        q = self.base_pose0[3:]
+        if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
+            raise ConfigError(f"base_pose0: quaternion (x y z w) has norm {np.linalg.norm(q):.6g}")
+        check_type(self.circle, dict, "circle")
+        for field_name in ("duration", "dt", "dls_damping", "nullspace_gain", "centering_gain",
+                           "excitation_window"):  # fmt: skip
+            value = real(getattr(self, field_name), field_name)
+            positive = field_name in ("duration", "dt", "excitation_window")
+            if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+                raise ConfigError(f"{field_name} = {value!r}: expected a finite number "
+                                  + ("> 0" if positive else ">= 0"))  # fmt: skip
+        for field_name in ("control_rate", "record_dt"):
+            value = getattr(self, field_name)
+            if value is not None and not (math.isfinite(real(value, field_name)) and value > 0):
+                raise ConfigError(f"{field_name} = {value!r}: expected a positive number or None")
+        if self.mode not in ("continuous", "sampled"):
+            raise ConfigError(f"mode = {self.mode!r}: expected continuous or sampled")
+        if self.reading not in ("exact", "printed"):
+            raise ConfigError(f"reading = {self.reading!r}: expected exact or printed")
+        if self.sensors is not None:
+            check_type(self.sensors, SensorNoise, "sensors")
+        if self.actuators is not None:
+            check_type(self.actuators, ActuatorModel, "actuators")
+        if (
+            isinstance(self.sensor_seed, bool)
+            or not isinstance(self.sensor_seed, int)
+            or self.sensor_seed < 0
+        ):
+            raise ConfigError(f"sensor_seed = {self.sensor_seed!r}: expected a whole number >= 0")
+        check_type(self.runs, tuple, "runs")
+        unknown = [r for r in self.runs if r not in RUN_LABELS]
+        if not self.runs or unknown:
+            raise ConfigError(f"runs = {self.runs!r}: expected labels from {RUN_LABELS}")
+        if self.regressor is None:
+            object.__setattr__(self, "regressor", Regressor(self.robot))
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (``dataclasses.replace``; checked as a new one)."""
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise ConfigError(f"scenario has no field(s) {unknown}")
+        return dataclasses.replace(self, **changes)
+
+    def with_parameters(
+        self, a_true: np.ndarray | None = None, a_nominal: np.ndarray | None = None
+    ) -> Scenario:
+        """A copy with other true and/or planned parameters."""
+        return self.replace(
+            a_true=self.a_true if a_true is None else a_true,
+            a_nominal=self.a_nominal if a_nominal is None else a_nominal,
+        )  # checked as vectors by __post_init__
+
+    # ------------------------------------------------------------------ derived
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Inverted-chain state at rest (zero momentum) at ``phi0``, ``base_pose0``."""
+        q_b = self.robot.base_configuration(self.base_pose0, self.phi0)
+        q_i, _ = self.robot.to_inverted(q_b)
+        return q_i, np.zeros(self.robot.inverted_model.nv)
+
+    def trajectory(self) -> InclinedCircle:
+        """The desired circle, starting at the initial end-effector pose."""
+        q_i, _ = self.initial_state()
+        return InclinedCircle(start=q_i[:3].copy(), quat=q_i[3:7].copy(), **self.circle)
+
+    def plant_model(self) -> pin.Model:
+        """The inverted model with the true parameters."""
+        return self.regressor.model_with(self.a_true)
+
+    def controller(self, adapt: bool = True, **kwargs: object) -> AdaptiveController:
+        """The paper's controller for this scenario, starting from the planned parameters."""
+        options = {
+            "reading": self.reading,
+            "dls_damping": self.dls_damping,
+            "nullspace_gain": self.nullspace_gain,
+            "centering_gain": self.centering_gain,
+            **kwargs,
+        }
+        return AdaptiveController(
+            self.robot,
+            self.gains,
+            self.a_nominal,
+            adapt=adapt,
+            regressor=self.regressor,
+            **options,  # type: ignore[arg-type]
+        )
+
+    def make_controller(
+        self, label: str, control_rate: float | None = None
+    ) -> AdaptiveController | AccelerationBasedController:
+        """The controller of a comparison's run ``label`` (:data:`RUN_LABELS`).
+
+        The paper's adaptive one, its non-adaptive baseline, or the acceleration-based
+        rival (sampled mode: it needs the control rate [Hz], default the scenario's).
+        """
+        if label == "adaptive":
+            return self.controller(adapt=True)
+        if label == "non_adaptive":
+            return self.controller(adapt=False)
+        if label == "acceleration_based":
+            rate = self.control_rate if control_rate is None else control_rate
+            if rate is None:
+                raise ConfigError(
+                    "the acceleration-based controller needs sampled mode and a control rate"
+                )
+            saturating = self.actuators is not None and self.actuators.saturate
+            return AccelerationBasedController(
+                self.robot, self.gains, self.a_nominal, control_period=1.0 / rate,
+                effort_limits=self.robot.limits.effort if saturating else None,
+                reading=self.reading, dls_damping=self.dls_damping,
+                nullspace_gain=self.nullspace_gain, centering_gain=self.centering_gain,
+                regressor=self.regressor,
+            )  # fmt: skip
+        raise ConfigError(f"unknown run {label!r}; known: {RUN_LABELS}")
+
+    def true_urdf_xml(self) -> str:
+        """The base-rooted URDF with the uncertain links' inertials set to ``a_true``."""
+        import yourdfpy
+
+        from ..robot.urdf import to_xml
+
+        urdf = yourdfpy.URDF(
+            robot=copy.deepcopy(self.robot.urdf.robot), build_scene_graph=False, load_meshes=False
+        )
+        by_name = {link.name: link for link in urdf.robot.links}
+        for b, name in enumerate(self.regressor.links):
+            m, c, Ic = dynamic_to_physical(self.a_true[10 * b : 10 * b + 10])
+            link = by_name[name]
+            origin = np.eye(4)
+            origin[:3, 3] = c
+            from yourdfpy import urdf as ud
+
+            link.inertial = ud.Inertial(origin=origin, mass=m, inertia=Ic)
+        return to_xml(urdf)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """Names of the parameters of ``a_true`` and ``a_nominal`` (base, then target)."""
+        return PARAM_NAMES

@@ -1,0 +1,337 @@
+"""The compiled closed-loop core ``ffadapt._core`` and how the Python objects map onto it.
+
+The core (C++ on Pinocchio, ``cpp/``) holds the same pieces as the Python reference: the
+regressor of :mod:`ffadapt.dynamics.regressor`, the controller of
+:mod:`ffadapt.control.adaptive`, the inclined circle of :mod:`ffadapt.sim.trajectory`, the
+plant, the Munthe-Kaas RK4 and the recorder of :mod:`ffadapt.scenarios.run`. It is built from
+what Python already has:
+
+* the inverted chain's URDF XML as Python writes it (``robot.inverted_urdf``; the one
+  re-rooting implementation stays in :mod:`ffadapt.robot.urdf`), parsed by Pinocchio's C++ URDF
+  parser, with the body inertias copied from Python's Pinocchio models (the known-link model
+  of the regressor, the true plant), so that the two sides hold the same numbers;
+* the uncertain bodies' joint ids and 10x10 parameter maps ``M``, the base link's offset, the
+  gains and options of the controller (validated by the Python classes first).
+
+Only :class:`~ffadapt.control.AdaptiveController` itself (not a subclass, which may
+override ``compute``) on an :class:`~ffadapt.sim.trajectory.InclinedCircle` runs compiled; any
+other controller or trajectory runs on the Python backend.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+import pinocchio as pin
+
+from ..control.adaptive import AdaptiveController
+from ..control.controller import Controller
+from ..control.signals import Reference
+from ..dynamics.regressor import Regressor
+from ..exceptions import BackendUnavailable, ConfigError, ModelError
+from ..robot.model import FreeFloatingRobot
+from ..robot.urdf import to_xml
+from .trajectory import InclinedCircle
+
+if TYPE_CHECKING:  # ffadapt.scenarios.run imports this module (at run time, inside functions)
+    from .recording import SimulationResult
+
+try:  # built by pip install unless FFADAPT_BUILD_CORE=0
+    from .. import _core  # type: ignore[attr-defined]
+
+    _IMPORT_ERROR = ""
+except ImportError as e:  # pragma: no cover - depends on the install
+    _core = None
+    _IMPORT_ERROR = str(e).splitlines()[0] if str(e) else type(e).__name__
+
+#: the most integration steps one compiled run takes (the core counts them in 64 bits)
+MAX_STEPS = 2**62
+
+#: the backends simulate() accepts
+BACKENDS = ("auto", "compiled", "python")
+
+#: how to get the compiled core, for the error where it is missing
+BUILD_HINT = (
+    "the compiled core ffadapt._core is not built (install with a C++17 compiler: "
+    "pip install -e . from the checkout, without FFADAPT_BUILD_CORE=0)"
+)
+
+_XML: weakref.WeakKeyDictionary[FreeFloatingRobot, str] = weakref.WeakKeyDictionary()
+
+
+def is_available() -> bool:
+    """Whether ``ffadapt._core`` is built and importable."""
+    return _core is not None
+
+
+def unavailable_reason() -> str:
+    """Why the core is not available ("" if it is)."""
+    return "" if _core is not None else f"{BUILD_HINT}; import failed: {_IMPORT_ERROR}"
+
+
+def core() -> Any:
+    """The ``ffadapt._core`` module; :class:`BackendUnavailable` saying how to build it."""
+    if _core is None:
+        raise BackendUnavailable(BUILD_HINT)
+    return _core
+
+
+def unsupported(
+    controller: object, trajectory: object, sensors: object = None, actuators: object = None
+) -> str:
+    """Why the compiled core cannot run this closed loop ("" if it can).
+
+    The core runs :class:`AdaptiveController` on a plain :class:`InclinedCircle` with exact
+    measurements and the commanded torques applied as they are.
+    """
+    if type(controller) is not AdaptiveController or type(trajectory) is not InclinedCircle:
+        return (
+            f"runs AdaptiveController on an InclinedCircle, not {type(controller).__name__} "
+            f"on {type(trajectory).__name__}"
+        )
+    if trajectory.excitation is not None:
+        return "has no excitation of the circle"
+    if sensors is not None:
+        return "has no sensor model"
+    if actuators is not None:
+        return "has no actuator model"
+    return ""
+
+
+def supports(
+    controller: object, trajectory: object, sensors: object = None, actuators: object = None
+) -> bool:
+    """Whether the compiled core can run this closed loop (:func:`unsupported`)."""
+    return not unsupported(controller, trajectory, sensors, actuators)
+
+
+def resolve_backend(
+    backend: str,
+    controller: object,
+    trajectory: object,
+    sensors: object = None,
+    actuators: object = None,
+) -> str:
+    """``"compiled"`` or ``"python"`` for a requested backend.
+
+    ``auto`` takes the compiled core where it is built and supports the run (else Python).
+    Raises :class:`ConfigError` for an unknown backend or a run the core cannot do, and
+    :class:`BackendUnavailable` for ``compiled`` where it is not built.
+    """
+    if backend not in BACKENDS:
+        raise ConfigError(f"backend {backend!r} is not one of {BACKENDS}")
+    if backend == "python":
+        return "python"
+    reason = unsupported(controller, trajectory, sensors, actuators)
+    if backend == "auto":
+        return "compiled" if is_available() and not reason else "python"
+    core()
+    if reason:
+        raise ConfigError(
+            f"backend 'compiled' {reason}; use backend 'python' or 'auto' for this run"
+        )
+    return "compiled"
+
+
+# --------------------------------------------------------------------------- the objects
+
+
+def inverted_xml(robot: FreeFloatingRobot) -> str:
+    """The inverted chain's URDF XML (cached per robot)."""
+    xml = _XML.get(robot)
+    if xml is None:
+        xml = _XML[robot] = to_xml(robot.inverted_urdf)
+    return xml
+
+
+def raw_inertias(model: pin.Model) -> np.ndarray:
+    """(njoints, 10) body inertias as Pinocchio holds them.
+
+    Each row is the mass [kg], the lever (3) [m] and the rotational inertia about the centre
+    of mass (xx, xy, yy, xz, yz, zz) [kg m^2].
+    """
+    out = np.zeros((model.njoints, 10))
+    for j, inertia in enumerate(model.inertias):
+        I = inertia.inertia
+        out[j, 0] = inertia.mass
+        out[j, 1:4] = inertia.lever
+        out[j, 4:] = (I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2])
+    return out
+
+
+def _check_structure(robot: FreeFloatingRobot, model: pin.Model, what: str) -> None:
+    """``model`` has the kinematics of the robot's inverted chain (the XML the core parses)."""
+    ref = robot.inverted_model
+    same = (
+        model.njoints == ref.njoints
+        and list(model.names) == list(ref.names)
+        and list(model.parents) == list(ref.parents)
+        and all(
+            np.array_equal(a.homogeneous, b.homogeneous)
+            for a, b in zip(model.jointPlacements, ref.jointPlacements)
+        )
+    )
+    if not same:
+        raise ModelError(f"{what} does not have the kinematics of {robot.source}'s inverted chain")
+
+
+def make_regressor(reg: Regressor) -> Any:
+    """The core's regressor for a Python :class:`~ffadapt.dynamics.regressor.Regressor`."""
+    _check_structure(reg.robot, reg.known_model, "the regressor's known-link model")
+    return core().Regressor(
+        inverted_xml(reg.robot),
+        raw_inertias(reg.known_model),
+        [b.joint_id for b in reg.bodies],
+        [np.asarray(b.M, dtype=float) for b in reg.bodies],
+    )
+
+
+def make_controller(ctrl: AdaptiveController) -> Any:
+    """The core's controller for an :class:`~ffadapt.control.AdaptiveController`.
+
+    It gets the gains and options as validated by the Python class.
+    """
+    g = ctrl.gains
+    return core().AdaptiveController(
+        make_regressor(ctrl.regressor),
+        np.asarray(g.K_v), np.asarray(g.Lambda), np.asarray(g.Lambda_q),
+        np.asarray(g.Gamma_inv), ctrl.a_hat0, ctrl.adapt, ctrl.reading, ctrl.dls_damping,
+        ctrl.nullspace_gain, ctrl.centering_gain, ctrl._mid, ctrl._centering_weight,
+    )  # fmt: skip
+
+
+def make_trajectory(traj: InclinedCircle) -> Any:
+    """The core's inclined circle (centre and plane as the Python object computed them)."""
+    return core().InclinedCircle(
+        traj.center, traj._u, traj._w, np.asarray(traj.quat, dtype=float),
+        float(traj.radius), float(traj.period), float(traj.ramp), float(traj.direction),
+        float(traj.start_angle),
+    )  # fmt: skip
+
+
+def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> Any:
+    """The core's plant: the inverted chain with ``plant_model``'s inertias."""
+    _check_structure(robot, plant_model, "the plant model")
+    return core().Plant(
+        inverted_xml(robot),
+        raw_inertias(plant_model),
+        robot.base_link,
+        robot.link_offsets[robot.base_link].homogeneous,
+    )
+
+
+# --------------------------------------------------------------------------- the closed loop
+
+
+class CompiledSimulator:
+    """:class:`ffadapt.scenarios.run.Simulator` on the compiled core.
+
+    The same arguments, the same settings checks, the same run result (rows, stop categories
+    and messages); a run makes no Python call per step (only a poll every few hundred steps
+    for Ctrl-C and the progress bar).
+
+    Raises:
+        BackendUnavailable: the core is not built.
+        ConfigError: a controller or trajectory the core does not run, or bad settings.
+    """
+
+    #: control steps between two polls of Ctrl-C and the progress bar
+    POLL_EVERY = 100
+
+    def __init__(
+        self,
+        robot: FreeFloatingRobot,
+        plant_model: pin.Model,
+        controller: Controller,
+        trajectory: Callable[[float], Reference],
+        *,
+        dt: float,
+        mode: str = "continuous",
+        control_rate: float | None = None,
+        record_dt: float | None = None,
+        a_true: np.ndarray | None = None,
+        check_limits: bool = True,
+    ) -> None:
+        """Check the core, the closed loop and the settings; build the core's simulator."""
+        from .settings import check_settings, record_every
+
+        core()
+        if not supports(controller, trajectory):
+            resolve_backend("compiled", controller, trajectory)  # raises, naming them
+        # supports() has checked the exact types: an AdaptiveController on an InclinedCircle
+        adaptive = cast(AdaptiveController, controller)
+        circle = cast(InclinedCircle, trajectory)
+        self.substeps = check_settings(dt, mode, control_rate)
+        self.robot = robot
+        self.controller = adaptive
+        self.trajectory = circle
+        self.dt = float(dt)
+        self.mode = mode
+        self.control_rate = control_rate
+        self.record_every = record_every(record_dt, self.dt * self.substeps)
+        self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
+        Gamma = None if self.a_true is None else np.asarray(adaptive.gains.Gamma)
+        lo, hi = robot.limits.lower, robot.limits.upper
+        self._sim = core().Simulator(
+            make_plant(robot, plant_model), make_controller(adaptive),
+            make_trajectory(circle), self.dt, mode, self.substeps, self.record_every,
+            bool(check_limits), Gamma, self.a_true, np.asarray(lo, dtype=float),
+            np.asarray(hi, dtype=float), list(robot.inverted_joint_names),
+        )  # fmt: skip
+
+    def run(
+        self,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        duration: float,
+        *,
+        progress: bool = False,
+        raise_on_divergence: bool = False,
+    ) -> SimulationResult:
+        """As :meth:`ffadapt.scenarios.run.Simulator.run`."""
+        from ..control.signals import Measurement
+        from ..exceptions import SimulationDiverged
+        from .recording import SimulationResult
+        from .settings import check_recording, check_settings
+
+        check_settings(self.dt, self.mode, self.control_rate, duration)
+        check_recording(duration, self.dt, self.dt * self.substeps * self.record_every)
+        q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        self.controller._measured(Measurement(0.0, q, v))  # the reference's input checks
+        steps = round(duration / self.dt)
+        if steps > MAX_STEPS:
+            raise ConfigError(
+                f"duration {duration:g} s is {steps:.3g} steps of dt = {self.dt:g} s, more than "
+                f"the compiled core runs ({MAX_STEPS:.3g})"
+            )
+        ctrl_steps = steps // self.substeps
+        bar, callback = None, None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=ctrl_steps, unit="step", desc=self.mode, leave=False,
+                       mininterval=0.5, delay=1.0)  # fmt: skip
+            substeps = self.substeps
+
+            def callback(done: int) -> None:
+                bar.update(done // substeps - bar.n)
+
+        try:
+            out = self._sim.run(q, v, steps, callback, self.POLL_EVERY)
+        finally:
+            if bar is not None:
+                bar.close()
+        result = SimulationResult(
+            arrays=out["arrays"],
+            complete=bool(out["complete"]),
+            message=str(out["message"]),
+            stop_reason=str(out["stop_reason"]),
+            steps=int(out["steps"]),
+            wall_time=float(out["wall_time"]),
+        )
+        if result.message and raise_on_divergence:
+            raise SimulationDiverged(result.message, result.steps * self.dt, result)
+        return result

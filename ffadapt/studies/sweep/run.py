@@ -1,0 +1,228 @@
+"""Running (or resuming) a sweep: :func:`run_sweep` and the driver loop over a backend."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ...exceptions import ConfigError, FFAdaptError, Interrupted
+from .backends import Backend, WorkerLost, check_scheduler, make_backend
+from .config import SweepConfig
+from .draws import Draw, make_draw
+from .evaluation import Evaluator, check_evaluator, evaluate_draw, failed_rows, simulate_draw
+from .report import plot_sweep, summary_line
+from .storage import SweepDirectory, _write_outputs, rows_to_table
+
+#: a draw whose worker process died this many times is recorded as diverged
+MAX_ATTEMPTS = 3
+
+
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` did.
+
+    Attributes:
+        table: all rows (``pyarrow.Table``, two per draw, sorted by draw and run).
+        out: the output directory.
+        n: number of draws; ``n_new`` of them evaluated by this call, the others resumed.
+        wall_time: wall time of this call [s].
+        summary: the one-line summary (:func:`summary_line`).
+        plots: the plot files written.
+    """
+
+    table: Any
+    out: Path
+    n: int
+    n_new: int
+    wall_time: float
+    summary: str
+    plots: list[Path] = field(default_factory=list)
+
+
+#: the most draws of one sweep (its part files share one directory; a million 20 s runs
+#: would take years on a workstation)
+MAX_DRAWS = 1_000_000
+
+
+def run_sweep(
+    config: SweepConfig,
+    n: int,
+    out: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    evaluate: Evaluator = simulate_draw,
+    progress: bool = True,
+    force: bool = False,
+    csv: bool = False,
+    plots: bool = True,
+    max_attempts: int = MAX_ATTEMPTS,
+    timeout: float | None = None,
+    on_part: Callable[[int], None] | None = None,
+) -> SweepResult:
+    """Run (or resume) a sweep of ``n`` draws into ``out``.
+
+    Args:
+        config: the resolved configuration (:func:`load_config`).
+        n: number of draws (draws ``0..n-1``).
+        out: output directory; draws with a part there are not evaluated again.
+        scheduler: ``None`` (local process pool), ``"local"`` (Dask LocalCluster) or a Dask
+            scheduler address.
+        workers: processes of the local pool or LocalCluster (default: one per core).
+        evaluate: the evaluator (default: the real simulation), a module-level function.
+        progress: show a progress bar over draws (on stderr).
+        force: discard results of another configuration in ``out`` instead of refusing.
+        csv: also write ``sweep.csv``.
+        plots: write the plots.
+        max_attempts: a draw whose worker died this many times is recorded as diverged.
+        timeout: how long to wait for a Dask scheduler [s] (default :data:`SCHEDULER_TIMEOUT`).
+        on_part: called with the draw index after each part is written (tests use it to
+            interrupt a sweep).
+
+    Raises:
+        ConfigError: bad ``n``, another configuration in ``out``, unreachable scheduler; all
+            before any draw is evaluated.
+    """
+    t0 = time.perf_counter()
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ConfigError(f"--n {n!r}: need a positive number of draws")
+    if n > MAX_DRAWS:
+        raise ConfigError(f"--n {n}: at most {MAX_DRAWS:.0e} draws in one sweep directory")
+    check_scheduler(scheduler, workers)
+    d = SweepDirectory(out)
+    d.check_config(config, force)
+    check_evaluator(evaluate, config)
+    fingerprint = config.fingerprint(_qualified_name(evaluate))
+    done, foreign = ({}, []) if force else d.scan(n, fingerprint)
+    if foreign:
+        raise ConfigError(
+            f"{d.parts} holds {len(foreign)} draws made with another configuration or evaluator "
+            f"(draw {foreign[0]}, ...); use another --out, or --force to discard them"
+        )
+    todo = [i for i in range(n) if i not in done]
+    backend = make_backend(scheduler, workers, timeout) if todo else None
+    d.start(config, n, force)
+    if backend is not None:
+        try:
+            _evaluate_all(
+                config, todo, d, fingerprint, backend, evaluate, progress, n, max_attempts, on_part
+            )
+        except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM as the CLI maps it
+            backend.close(cancel=True)
+            kept = len(list(d.parts.glob("draw_*.json")))
+            raise Interrupted(
+                f"interrupted: {kept} of {n} draws are kept in {d.parts}; "
+                "the same command resumes the sweep"
+            ) from e
+        except BaseException:
+            backend.close(cancel=True)
+            raise
+        backend.close()
+    rows = []
+    for i in range(n):
+        part = done.get(i) or d.read_part(i, fingerprint)
+        if part is None:  # pragma: no cover - every evaluated draw has written its part
+            raise FFAdaptError(f"draw {i}: no result in {d.parts}; run again to resume")
+        rows += part
+    table = rows_to_table(rows, config)
+    _write_outputs(table, d, csv)
+    paths = plot_sweep(table, d.path, config.success_threshold) if plots else []
+    wall = time.perf_counter() - t0
+    counts = [f"{len(todo)} new in {wall:.0f} s"] if todo else []
+    counts += [f"{len(done)} resumed"] if done else []
+    summary = f"{summary_line(table, config.success_threshold)}; {', '.join(counts)}"
+    return SweepResult(table, d.path, n, len(todo), wall, summary, paths)
+
+
+#: the default evaluator's name in the fingerprint of every part: its public name, the one
+#: it had when the sweep was a single module, so that the sweeps written then still resume
+DEFAULT_EVALUATOR_NAME = "ffadapt.studies.sweep.simulate_draw"
+
+
+def _qualified_name(fn: object) -> str:
+    """The evaluator's name in the fingerprint (module and qualified name)."""
+    if fn is simulate_draw:
+        return DEFAULT_EVALUATOR_NAME
+    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__name__)}"
+
+
+def _evaluate_all(
+    config: SweepConfig,
+    todo: list[int],
+    d: SweepDirectory,
+    fingerprint: str,
+    backend: Backend,
+    evaluate: Evaluator,
+    progress: bool,
+    n: int,
+    max_attempts: int,
+    on_part: Callable[[int], None] | None,
+) -> None:
+    """Evaluate the draws ``todo`` on ``backend``, writing each part as it arrives.
+
+    A broken process pool fails every draw in flight; those become *suspects* and are rerun
+    one at a time, so that only a draw that kills its worker while running alone uses up its
+    ``max_attempts`` (then it is recorded as diverged).
+    """
+    from collections import deque
+
+    from tqdm import tqdm
+
+    queue = deque(make_draw(config, i) for i in todo)
+    suspects: deque[Draw] = deque()
+    attempts = dict.fromkeys(todo, 0)
+    limit = backend.max_in_flight or len(queue)
+    in_flight: dict[Any, Draw] = {}
+    solo: Draw | None = None  # the suspect running alone
+    broken = False
+    bar = tqdm(
+        total=n,
+        initial=n - len(todo),
+        unit="draw",
+        desc="sweep",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+
+    def record(draw: Draw, rows: list[dict[str, Any]]) -> None:
+        d.write_part(draw.index, rows, fingerprint)
+        bar.update()
+        if on_part is not None:
+            on_part(draw.index)
+
+    try:
+        while queue or suspects or in_flight:
+            if not in_flight:
+                solo = None
+                if broken:  # every task of the broken pool has come back
+                    backend.recover()
+                    broken = False
+                if suspects:
+                    solo = suspects.popleft()
+                    in_flight[backend.submit(evaluate_draw, solo, config, evaluate)] = solo
+            while solo is None and not broken and queue and len(in_flight) < limit:
+                draw = queue.popleft()
+                in_flight[backend.submit(evaluate_draw, draw, config, evaluate)] = draw
+            for fut in backend.wait_any(list(in_flight)):
+                draw = in_flight.pop(fut)
+                try:
+                    rows = backend.result(fut)
+                except WorkerLost as e:
+                    broken = broken or not e.final
+                    if draw is solo or e.final:
+                        attempts[draw.index] += 1
+                    if e.final or attempts[draw.index] >= max_attempts:
+                        k = attempts[draw.index]
+                        record(draw, failed_rows(draw, f"{e}; gave up after {k} attempts"))
+                    elif draw is solo:
+                        suspects.appendleft(draw)
+                    else:
+                        suspects.append(draw)
+                    continue
+                record(draw, rows)
+    finally:
+        bar.close()
