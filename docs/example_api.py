@@ -10,7 +10,7 @@ from ffadapt.scenarios import get_scenario, simulate
 DURATION = 2.0  # [s]
 
 # load a chaser: the paper's (shipped in the package), or any serial arm's URDF
-robot = ffadapt.FreeFloatingRobot.from_urdf(ffadapt.scenarios.paper.CHASER_URDF, "ee", target_link="target")
+robot = ffadapt.FreeFloatingRobot.from_urdf(ffadapt.paper.CHASER_URDF, "ee", target_link="target")
 print(robot.joint_names, robot.inverted_joint_names, f"{robot.total_mass:.1f} kg")
 
 # a scenario: §IV of the paper (true and planned parameters, start, circle) with gains that a

@@ -53,7 +53,7 @@ _LAZY = {
     "simulate": "scenarios.run",
 }
 
-#: modules reached by a short name: the paper's numbers and chaser (``ffadapt.scenarios.paper.CHASER_URDF``)
+#: modules reached by a short name: the paper's numbers and chaser (``ffadapt.paper.CHASER_URDF``)
 _MODULES = {"paper": "scenarios.paper"}
 
 if TYPE_CHECKING:

@@ -74,14 +74,14 @@ def _cases(e: dict[str, Any]) -> dict[str, tuple[Callable[..., Any], list[Any]]]
         "Regressor": (ffadapt.Regressor, [robot]),
         "FreeFloatingRobot.from_urdf": (
             lambda p, ee, t: ffadapt.FreeFloatingRobot.from_urdf(p, ee, target_link=t),
-            [ffadapt.scenarios.paper.CHASER_URDF, "ee", "target"],
+            [ffadapt.paper.CHASER_URDF, "ee", "target"],
         ),
         "robot.to_inverted": (robot.to_inverted, [np.r_[np.zeros(6), 1.0, np.zeros(7)]]),
         "load_run": (ffadapt.load_run, [os.devnull]),
         "Run.from_mapping": (ffadapt.Run.from_mapping, [{}]),
         "Simulator": (
-            lambda r, pm, c, tr, dt: ffadapt.Simulator(r, pm, c, tr, dt=dt),
-            [robot, sc.plant_model(), e["ctrl"], sc.trajectory(), 1e-3],
+            lambda r, pm, c, tr, settings: ffadapt.Simulator(r, pm, c, tr, settings),
+            [robot, sc.plant_model(), e["ctrl"], sc.trajectory(), sc.run_settings()],
         ),
     }
 

@@ -14,7 +14,7 @@ import pytest
 from ffadapt.analysis import orientation_error_angle, position_error
 from ffadapt.control import Measurement, Reference
 from ffadapt.scenarios import practical_scenario, simulate
-from ffadapt.sim import Simulator
+from ffadapt.sim import RunSettings, Simulator
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +44,9 @@ def test_exact_parameters_error_decays_exponentially(scenario) -> None:
     state0 = ctrl.initial_state(Measurement(0.0, q0, v_zero), desired(0.0))
     out0 = ctrl.compute(Measurement(0.0, q0, v_zero), desired(0.0), state0)
     v0 = out0.reference_velocity.copy()
-    sim = Simulator(sc.robot, sc.plant_model(), ctrl, desired, dt=1e-3, record_dt=0.05)
-    res = sim.run(q0, v0, 0.5)
+    settings = RunSettings(dt=1e-3, duration=0.5, record_dt=0.05)
+    sim = Simulator(sc.robot, sc.plant_model(), ctrl, desired, settings)
+    res = sim.run(q0, v0)
     assert res.complete, res.message
     a = {**res.arrays}
     e = position_error(a)
@@ -155,9 +156,9 @@ def test_a_joint_leaving_its_range_is_a_joint_limit_stop(scenario) -> None:
     try:
         sim = Simulator(
             robot, scenario.plant_model(), scenario.controller(adapt=True),
-            scenario.trajectory(), dt=1e-3,
+            scenario.trajectory(), RunSettings(dt=1e-3, duration=1.0),
         )  # fmt: skip
-        res = sim.run(*scenario.initial_state(), 1.0)
+        res = sim.run(*scenario.initial_state())
     finally:
         object.__setattr__(robot, "limits", limits)
     assert res.stop_reason == "joint_limit" and "left its position limits" in res.message

@@ -37,7 +37,7 @@ from ffadapt.cli import main
 from ffadapt.control import AdaptiveController, Measurement
 from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
 from ffadapt.scenarios import paper_scenario, practical_scenario, simulate
-from ffadapt.sim import compiled
+from ffadapt.sim import RunSettings, compiled
 
 pytestmark = pytest.mark.skipif(
     not compiled.is_available(), reason=compiled.unavailable_reason() or "core not built"
@@ -246,9 +246,10 @@ def test_non_finite_stop_is_the_same(practical) -> None:
         from ffadapt.sim import CompiledSimulator, Simulator
 
         cls = Simulator if backend == "python" else CompiledSimulator
+        settings = RunSettings(dt=1e-3, duration=0.1, check_limits=False)
         sim = cls(practical.robot, practical.plant_model(), ctrl, practical.trajectory(),
-                  dt=1e-3, a_true=practical.a_true, check_limits=False)  # fmt: skip
-        runs.append(sim.run(q0, v0, 0.1))
+                  settings, a_true=practical.a_true)  # fmt: skip
+        runs.append(sim.run(q0, v0))
     a, b = runs
     assert a.stop_reason == b.stop_reason == "non_finite", (a.message, b.message)
     assert a.message == b.message
@@ -261,7 +262,8 @@ def test_interrupt_stops_the_compiled_run(practical) -> None:
     from ffadapt.sim import CompiledSimulator
 
     sim = CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
-                            practical.trajectory(), dt=1e-3, record_dt=0.01)  # fmt: skip
+                            practical.trajectory(), RunSettings(dt=1e-3, duration=2.0,
+                                                                record_dt=0.01))  # fmt: skip
     calls = []
 
     def hook(done: int) -> None:
@@ -355,14 +357,14 @@ def test_bad_start_is_refused_before_entering_the_core(practical) -> None:
     from ffadapt.sim import CompiledSimulator
 
     sim = CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
-                            practical.trajectory(), dt=1e-3)  # fmt: skip
+                            practical.trajectory(), RunSettings(dt=1e-3, duration=0.1))  # fmt: skip
     q0, v0 = practical.initial_state()
     bad = q0.copy()
     bad[3:7] *= 2.0
     with pytest.raises(StateError, match=r"measurement.q\[3:7\]: quaternion has norm 2"):
-        sim.run(bad, v0, 0.1)
+        sim.run(bad, v0)
     with pytest.raises(StateError, match=r"measurement.v: shape \(5,\)"):
-        sim.run(q0, v0[:5], 0.1)
+        sim.run(q0, v0[:5])
 
 
 def test_core_errors_are_ffadapt_errors(practical) -> None:

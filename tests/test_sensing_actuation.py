@@ -16,7 +16,7 @@ import pytest
 
 from ffadapt.exceptions import ConfigError
 from ffadapt.scenarios import simulate
-from ffadapt.sim import ActuatorModel, Actuators, SensorModel, SensorNoise, Simulator
+from ffadapt.sim import ActuatorModel, Actuators, RunSettings, SensorModel, SensorNoise, Simulator
 
 PERIOD = 1e-3  # [s] control period of the sampled runs
 
@@ -168,7 +168,8 @@ def test_noise_and_lag_need_sampled_mode(practical) -> None:
     for kwargs in ({"sensors": SensorNoise()}, {"actuators": ActuatorModel(lag=1e-3)}):
         with pytest.raises(ConfigError, match="sampled mode"):
             Simulator(practical.robot, practical.plant_model(), practical.controller(),
-                      practical.trajectory(), dt=1e-3, mode="continuous", **kwargs)  # fmt: skip
+                      practical.trajectory(), RunSettings(dt=1e-3, duration=0.1),
+                      **kwargs)  # fmt: skip
 
 
 # --------------------------------------------------------------------------- closed loop

@@ -2,57 +2,15 @@
 
 A run file is written by :func:`numpy.savez` and readable with
 ``np.load(path, allow_pickle=False)``: plain float and unicode arrays only, time on axis 0.
-``N`` is the number of samples and ``n`` the number of arm joints.
+Its keys — shapes, units, meaning — are defined once, in :mod:`ffadapt.sim.schema`
+(``docs/runfiles.md`` shows them as a table); this module reads, validates and writes files
+of that schema.
 
-==================  ==========  ===========================================================
-key                 shape       meaning
-==================  ==========  ===========================================================
-``t``               (N,)        time [s], strictly increasing
-``base_pose``       (N, 7)      base frame in the world: x y z [m], qx qy qz qw
-``base_twist``      (N, 6)      world-aligned linear velocity of the base frame origin [m/s],
-                                then world angular velocity [rad/s]
-``phi``, ``dphi``   (N, n)      joint positions [rad] and rates [rad/s], URDF order and sign
-``tau``             (N, n)      joint torque [N m] applied from ``t[k]`` to ``t[k+1]``
-``ee_pose``         (N, 7)      end-effector link frame, as ``base_pose``
-``ee_twist``        (N, 6)      end-effector twist, as ``base_twist``
-``ee_pose_des``     (N, 7)      desired end-effector pose
-``ee_twist_des``    (N, 6)      desired end-effector twist
-``a_hat``           (N, 20)     estimated parameters (base, then target; linear form);
-                                NaN for a controller that estimates none
-``a_true``          (20,)       true parameters
-``param_names``     (20,)       names of the parameters (unicode)
-``lyapunov``        (N,)        the Lyapunov function the exact reading certifies,
-                                V = 1/2 s_full^T H s_full + 1/2 ã^T Γ ã (s_full = v_r - v,
-                                H the true inertia); NaN where not defined
-``lyapunov_paper``  (N,)        the paper's eq. (15), 1/2 s_q^T H* s_q + 1/2 ã^T Γ ã (H* the
-                                reduced inertia of eq. 6); NaN where not defined
-``clearance``       (N,)        smallest signed distance between the collision shapes of
-                                bodies that are not neighbours in the chain [m] (negative:
-                                penetration depth); NaN where the robot has no collision
-                                shapes
-``excitation``      (N,)        normalised smallest eigenvalue of the regressor's Gram matrix
-                                over a trailing window (:mod:`ffadapt.analysis.excitation`), in
-                                [0, 1]; NaN before a full window
-``momentum``        (N, 6)      world linear momentum [kg m/s], then angular momentum about
-                                the world origin [kg m^2/s]
-``metadata``        ()          JSON object (unicode): see :data:`METADATA_FIELDS`
-==================  ==========  ===========================================================
-
-Optional keys, in groups that come together (runs with a sensor or an actuator model):
-
-=====================  ==========  ========================================================
-``ee_pose_measured``   (N, 7)      the end-effector pose the controller measured (sensor
-``ee_twist_measured``  (N, 6)      model: noise, quantisation, latency), its twist
-``phi_measured``,      (N, n)      world-aligned as ``ee_twist``, and the joint angles and
-``dphi_measured``                  rates (URDF order and sign)
-``tau_commanded``      (N, n)      the controller's command [N m]; ``tau`` is then what the
-                                   joints apply at ``t[k]`` (saturated, noisy, lagging)
-=====================  ==========  ========================================================
-
-Every array except ``lyapunov``, ``lyapunov_paper``, ``clearance``, ``excitation`` and
-``a_hat`` must be finite (those may hold NaN, not ±inf), and the quaternions of the poses
-must have unit norm within :data:`QUAT_TOL`. The key list is exact: a missing or an unknown
-key is an error (extensions go into ``metadata``).
+Every array except those the schema marks as possibly NaN (``lyapunov``, ``lyapunov_paper``,
+``clearance``, ``excitation``, ``a_hat``: NaN where not defined, never ±inf) must be finite,
+and the quaternions of the poses must have unit norm within :data:`QUAT_TOL`. The key list
+is exact: a missing or an unknown key is an error (extensions go into ``metadata``), and the
+keys of an optional group (runs with a sensor or an actuator model) come together.
 """
 
 from __future__ import annotations
@@ -70,12 +28,17 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import RunFileError
+from ..sim.schema import BY_NAME, GROUPS, NUM_PARAMS, SCHEMA
 
-#: number of estimated parameters: 10 for the base and 10 for the target
-NUM_PARAMS = 20
+
+def resolve_params(shape: tuple[int | str, ...]) -> tuple[int | str, ...]:
+    """A schema shape with ``"p"`` resolved; ``"n"`` stays (each file's joint names give it)."""
+    return tuple(NUM_PARAMS if d == "p" else d for d in shape)
+
+
 #: keys that may hold NaN ("not defined"): the Lyapunov functions and the estimates of a
 #: controller that has none, the clearance of a robot without collision shapes
-_MAY_BE_NAN = ("lyapunov", "lyapunov_paper", "clearance", "excitation", "a_hat")
+_MAY_BE_NAN = tuple(k.name for k in SCHEMA if k.may_be_nan)
 #: tolerance on the norm of a stored unit quaternion
 QUAT_TOL = 1e-6
 #: the most array data a run file may declare [bytes] (checked before anything is read)
@@ -103,36 +66,20 @@ METADATA_FIELDS: dict[str, tuple[type, ...]] = {
     "stop_reason": (str,),  # the category of "message": one of STOP_REASONS, "" when complete
 }
 
-# key -> trailing shape; "n" stands for the number of joints, every key but the
-# per-run constants has N rows in front
+# key -> trailing shape ("n": joints); every key but the per-run constants has N rows in
+# front (all from the schema, ffadapt.sim.schema)
 _SAMPLED: dict[str, tuple[int | str, ...]] = {
-    "t": (),
-    "base_pose": (7,),
-    "base_twist": (6,),
-    "phi": ("n",),
-    "dphi": ("n",),
-    "tau": ("n",),
-    "ee_pose": (7,),
-    "ee_twist": (6,),
-    "ee_pose_des": (7,),
-    "ee_twist_des": (6,),
-    "a_hat": (NUM_PARAMS,),
-    "lyapunov": (),
-    "lyapunov_paper": (),
-    "clearance": (),
-    "excitation": (),
-    "momentum": (6,),
+    k.name: resolve_params(k.shape) for k in SCHEMA if k.per_row and k.group is None
 }
-_CONSTANT: dict[str, tuple[int, ...]] = {"a_true": (NUM_PARAMS,), "param_names": (NUM_PARAMS,)}
+_CONSTANT: dict[str, tuple[int, ...]] = {
+    k.name: tuple(int(d) for d in resolve_params(k.shape))
+    for k in SCHEMA
+    if not k.per_row and k.name != "metadata"
+}
 #: optional sampled keys, by group: a group's keys are all present or all absent
 OPTIONAL_GROUPS: dict[str, dict[str, tuple[int | str, ...]]] = {
-    "sensors": {
-        "ee_pose_measured": (7,),
-        "ee_twist_measured": (6,),
-        "phi_measured": ("n",),
-        "dphi_measured": ("n",),
-    },
-    "actuators": {"tau_commanded": ("n",)},
+    group: {name: resolve_params(BY_NAME[name].shape) for name in names}
+    for group, names in GROUPS.items()
 }
 _OPTIONAL = {k: v for group in OPTIONAL_GROUPS.values() for k, v in group.items()}
 _POSES = ("base_pose", "ee_pose", "ee_pose_des", "ee_pose_measured")

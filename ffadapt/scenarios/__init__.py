@@ -17,19 +17,21 @@ from .catalog import (
     practical_scenario,
     random_target_scenario,
 )
-from .run import check_run, simulate
+from .run import RunPlan, execute, plan_run, simulate
 from .scenario import RUN_LABELS, Scenario, planned_parameters
 
 __all__ = [
     "RUN_LABELS",
     "SCENARIOS",
+    "RunPlan",
     "Scenario",
-    "check_run",
+    "execute",
     "get_scenario",
     "paper",
     "paper_excited_scenario",
     "paper_noisy_scenario",
     "paper_scenario",
+    "plan_run",
     "planned_parameters",
     "practical_fast_adaptation_scenario",
     "practical_sampled_scenario",

@@ -104,8 +104,8 @@ def paper_scenario(
     * circle: 0.30 m, 30 deg about the world x axis, through the initial end-effector
       position, which is the circle's point at :data:`ffadapt.scenarios.paper.CIRCLE_START_ANGLE`
       (0.54 rad past the point nearest the base), traversed with direction
-      :data:`ffadapt.scenarios.paper.CIRCLE_DIRECTION`, one revolution per 30 s at full speed, reached
-      by a 2 s smoothstep ramp of the angular rate; desired orientation constant (the
+      :data:`ffadapt.scenarios.paper.CIRCLE_DIRECTION`, one revolution per 30 s at full speed,
+      reached by a 2 s smoothstep ramp of the angular rate; desired orientation constant (the
       initial one);
     * duration 32 s (one revolution); rows recorded every 10 ms.
     """

@@ -1,56 +1,104 @@
 """Run a scenario: :func:`simulate` makes one run and its validated run file.
 
-The closed loop is :mod:`ffadapt.sim.loop`'s (Python) or the compiled core's
-(:mod:`ffadapt.sim.compiled`); after it, every row gets its clearance and excitation, and
-the run its metadata and metrics.
+A run is planned first (:func:`plan_run`): the settings resolved and checked into one
+:class:`~ffadapt.sim.settings.RunSettings`, the controller built, the sensing checked against
+the mode and the backend chosen — everything that can refuse a run refuses it there, before
+anything is simulated or written. :func:`execute` then runs the plan on the Python loop
+(:mod:`ffadapt.sim.loop`) or the compiled core (:mod:`ffadapt.sim.compiled`); after it,
+every row gets its clearance and excitation, and the run its metadata and metrics.
 """
 
 from __future__ import annotations
 
 import sys
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from ..analysis.excitation import excitation_measure, motion_regressors, parameter_scales
+from ..analysis.metrics import summarize
+from ..analysis.runfile import Run
 from ..control.controller import Controller
+from ..control.signals import Reference
 from ..exceptions import ConfigError, FFAdaptError
-from ..sim.loop import Simulator
+from ..robot.collision import run_clearance
+from ..sim.compiled import CompiledSimulator, resolve_backend
+from ..sim.loop import Simulator, check_sensing
 from ..sim.recording import SimulationResult
-from ..sim.settings import resolve_settings, row_spacing
+from ..sim.settings import RunSettings
 from ..validation import brief, check_type
-
-if TYPE_CHECKING:
-    from .scenario import Scenario
+from .scenario import Scenario
 
 
-def check_run(
+@dataclass(frozen=True)
+class RunPlan:
+    """One run, resolved and checked before anything is simulated (:func:`plan_run`).
+
+    Attributes:
+        scenario: the scenario.
+        controller: the controller that runs.
+        settings: the run's settings (checked).
+        backend: ``"compiled"`` or ``"python"``.
+        trajectory: the desired motion, ``t -> Reference``.
+    """
+
+    scenario: Scenario
+    controller: Controller
+    settings: RunSettings
+    backend: str
+    trajectory: Callable[[float], Reference]
+
+    def simulator(self) -> Simulator | CompiledSimulator:
+        """The closed loop of the plan's backend, built from the plan."""
+        sc = self.scenario
+        if self.backend == "compiled":
+            return CompiledSimulator(
+                sc.robot, sc.plant_model(), self.controller, self.trajectory, self.settings,
+                a_true=sc.a_true,
+            )  # fmt: skip
+        return Simulator(
+            sc.robot, sc.plant_model(), self.controller, self.trajectory, self.settings,
+            a_true=sc.a_true, sensors=sc.sensors, sensor_seed=sc.sensor_seed,
+            actuators=sc.actuators,
+        )  # fmt: skip
+
+
+def plan_run(
     scenario: Scenario,
-    controller: Controller,
+    adapt: bool = True,
     *,
-    mode: str,
+    controller: Controller | None = None,
+    duration: float | None = None,
+    dt: float | None = None,
+    mode: str | None = None,
+    control_rate: float | None = None,
+    record_dt: float | None = None,
+    check_limits: bool = True,
     backend: str = "auto",
-    trajectory: object = None,
-) -> str:
-    """Refuse, before anything is simulated, a run that :func:`simulate` would refuse.
-
-    The scenario's sensor and actuator models against the mode, and the backend against
-    the controller, trajectory and models (:func:`ffadapt.sim.compiled.resolve_backend`).
-
-    Returns:
-        The backend that would run it (``"compiled"`` or ``"python"``).
+) -> RunPlan:
+    """Resolve and check a run of ``scenario`` (the arguments of :func:`simulate`).
 
     Raises:
-        ConfigError: the models need sampled mode, or the backend cannot run this loop.
+        ConfigError: a bad argument or setting, sensing that needs another mode, or a
+            backend that cannot run this loop.
         BackendUnavailable: ``"compiled"`` where the core is not built.
     """
-    from ..sim.compiled import resolve_backend
-    from ..sim.loop import check_sensing
-
-    check_sensing(mode, scenario.sensors, scenario.actuators)
-    if trajectory is None:
-        trajectory = scenario.trajectory()
-    return resolve_backend(backend, controller, trajectory, scenario.sensors, scenario.actuators)
+    check_type(scenario, Scenario, "scenario")
+    if controller is not None:
+        check_type(controller, Controller, "controller")
+    if not isinstance(adapt, (bool, np.bool_)):
+        raise ConfigError(f"adapt: expected True or False, got {brief(adapt)}")
+    settings = scenario.run_settings(
+        duration=duration, dt=dt, mode=mode, control_rate=control_rate, record_dt=record_dt,
+        check_limits=check_limits,
+    )  # fmt: skip
+    check_sensing(settings.mode, scenario.sensors, scenario.actuators)
+    ctrl = scenario.controller(adapt=bool(adapt)) if controller is None else controller
+    trajectory = scenario.trajectory()
+    chosen = resolve_backend(backend, ctrl, trajectory, scenario.sensors, scenario.actuators)
+    return RunPlan(scenario, ctrl, settings, chosen, trajectory)
 
 
 def simulate(
@@ -71,13 +119,13 @@ def simulate(
     """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's or a given controller.
 
     The paper's controller runs with ``adapt`` on or off, unless ``controller`` is given;
-    settings default to the scenario's.
+    settings default to the scenario's (:meth:`~ffadapt.scenarios.Scenario.run_settings`).
 
     The scenario's ``sensors``, ``sensor_seed`` and ``actuators`` decide what the
     controller measures and what the joints apply (``scenario.replace(sensors=None)`` for
     exact measurements). After the run, every row gets its clearance
-    (:mod:`ffadapt.robot.collision`) and the excitation measure (:mod:`ffadapt.analysis.excitation`),
-    whichever backend made it.
+    (:mod:`ffadapt.robot.collision`) and the excitation measure
+    (:mod:`ffadapt.analysis.excitation`), whichever backend made it.
 
     Args:
         scenario: robot, true and planned parameters, start, trajectory, gains and steps.
@@ -87,7 +135,8 @@ def simulate(
         duration: simulated time [s] (default: the scenario's).
         dt: integration step [s] (default: the scenario's).
         mode: ``"continuous"`` (controller inside RK4) or ``"sampled"`` (zero-order hold).
-        control_rate: controller rate in sampled mode [Hz] (default 1000).
+        control_rate: controller rate in sampled mode [Hz] (default: the scenario's, else
+            1000); refused in continuous mode.
         record_dt: spacing of recorded rows [s] (default: the scenario's in continuous
             mode, every control sample in sampled mode).
         progress: show a progress bar (tqdm, on stderr, after a second).
@@ -100,80 +149,66 @@ def simulate(
             Python). Both give the same run to round-off; the one used is in the metadata.
 
     Returns:
-        A :class:`SimulationResult` whose ``run`` is the validated
-        :class:`~ffadapt.analysis.runfile.Run` (incomplete if the run stopped early: its
-        ``stop_reason`` says why) and ``metrics`` its :func:`~ffadapt.analysis.metrics.summarize`
+        A :class:`~ffadapt.sim.SimulationResult` whose ``run`` is the validated
+        :class:`~ffadapt.analysis.Run` (incomplete if the run stopped early: its
+        ``stop_reason`` says why) and ``metrics`` its :func:`~ffadapt.analysis.summarize`
         figures.
 
     Raises:
         ConfigError: bad settings or backend.
         BackendUnavailable: ``"compiled"`` where the core is not built.
     """
-    from .. import __version__
-    from ..analysis.metrics import summarize
-    from ..analysis.runfile import Run
-    from ..sim.compiled import CompiledSimulator
-    from .scenario import Scenario
+    plan = plan_run(
+        scenario, adapt, controller=controller, duration=duration, dt=dt, mode=mode,
+        control_rate=control_rate, record_dt=record_dt, check_limits=check_limits,
+        backend=backend,
+    )  # fmt: skip
+    return execute(plan, progress=progress, extra_metadata=extra_metadata)
 
-    check_type(scenario, Scenario, "scenario")
-    if controller is not None:
-        check_type(controller, Controller, "controller")
-    if not isinstance(adapt, (bool, np.bool_)):
-        raise ConfigError(f"adapt: expected True or False, got {brief(adapt)}")
-    ctrl = scenario.controller(adapt=bool(adapt)) if controller is None else controller
-    duration, dt, mode, control_rate = resolve_settings(scenario, duration, dt, mode, control_rate)
-    record_dt = row_spacing(scenario, dt, mode, control_rate, record_dt)
-    sensors, actuators, sensor_seed = scenario.sensors, scenario.actuators, scenario.sensor_seed
-    trajectory = scenario.trajectory()
-    backend = check_run(scenario, ctrl, mode=mode, backend=backend, trajectory=trajectory)
-    options: dict[str, Any] = {"dt": dt, "mode": mode, "control_rate": control_rate,
-                               "record_dt": record_dt, "a_true": scenario.a_true,
-                               "check_limits": check_limits}  # fmt: skip
-    if backend == "compiled":
-        sim: Simulator | CompiledSimulator = CompiledSimulator(
-            scenario.robot, scenario.plant_model(), ctrl, trajectory, **options
-        )
-    else:
-        sim = Simulator(
-            scenario.robot, scenario.plant_model(), ctrl, trajectory, **options,
-            sensors=sensors, sensor_seed=sensor_seed, actuators=actuators,
-        )  # fmt: skip
-    q0, v0 = scenario.initial_state()
-    result = sim.run(q0, v0, duration, progress=progress)
+
+def execute(
+    plan: RunPlan, *, progress: bool = False, extra_metadata: dict[str, object] | None = None
+) -> SimulationResult:
+    """Run a :class:`RunPlan` and make its run file (:func:`simulate`'s second half)."""
+    from .. import __version__
+
+    check_type(plan, RunPlan, "plan")
+    sc, ctrl, settings = plan.scenario, plan.controller, plan.settings
+    q0, v0 = sc.initial_state()
+    result = plan.simulator().run(q0, v0, progress=progress)
     arrays = result.arrays
-    arrays["excitation"] = _run_excitation(scenario, arrays)
-    p = len(scenario.a_true)
+    p = len(sc.a_true)
     if arrays["a_hat"].shape[1] != p:  # a controller without estimates
         arrays["a_hat"] = np.full((arrays["t"].shape[0], p), np.nan)
-    arrays["a_true"] = np.asarray(scenario.a_true, dtype=float)
-    arrays["param_names"] = np.array(scenario.param_names)
+    arrays["excitation"] = _run_excitation(sc, arrays)
+    # the clearance rows and the closest approach {"distance_m", "pair", "t"}: a function of
+    # the recorded configurations, whichever backend made the rows
+    arrays["clearance"], min_clearance = run_clearance(
+        sc.robot, arrays["t"], arrays["base_pose"], arrays["phi"]
+    )
+    arrays["a_true"] = np.asarray(sc.a_true, dtype=float)
+    arrays["param_names"] = np.array(sc.param_names)
     gains = getattr(ctrl, "gains", None)
     metadata: dict[str, object] = {
-        "scenario": scenario.name,
-        "ee_link": scenario.robot.ee_link,
-        "base_link": scenario.robot.base_link,
-        "joint_names": list(scenario.robot.joint_names),
-        "dt": dt,
-        "mode": mode,
-        "control_rate": control_rate,
-        "record_dt": record_dt,
-        "duration": duration,
+        "scenario": sc.name,
+        "ee_link": sc.robot.ee_link,
+        "base_link": sc.robot.base_link,
+        "joint_names": list(sc.robot.joint_names),
+        **settings.to_dict(),
         "adapt": bool(getattr(ctrl, "adapt", False)),
         "controller": type(ctrl).__name__,
-        "backend": backend,
+        "backend": plan.backend,
         "reading": getattr(ctrl, "reading", None),
         "dls_damping": getattr(ctrl, "dls_damping", None),
         "nullspace_gain": getattr(ctrl, "nullspace_gain", None),
         "centering_gain": getattr(ctrl, "centering_gain", None),
         "gains": gains.to_dict() if gains is not None else {},
         "circle": {
-            **{
-                k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in scenario.circle.items()
-            },
-            "center": trajectory.center.tolist(),
+            **{k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in sc.circle.items()},
+            "center": plan.trajectory.center.tolist(),  # type: ignore[attr-defined]
         },
-        "sensors": None if sensors is None else {**sensors.to_dict(), "seed": sensor_seed},
-        "actuators": None if actuators is None else actuators.to_dict(),
+        "sensors": None if sc.sensors is None else {**sc.sensors.to_dict(), "seed": sc.sensor_seed},
+        "actuators": None if sc.actuators is None else sc.actuators.to_dict(),
         "saturated_samples": result.saturated_samples,
         "saturated_per_joint": result.saturated_per_joint,
         "versions": {
@@ -187,31 +222,24 @@ def simulate(
         "complete": result.complete,
         "message": result.message,
         "stop_reason": result.stop_reason,
+        "min_clearance": min_clearance,
     }
-    # the clearance rows and the closest approach {"distance_m", "pair", "t"}: a function of
-    # the recorded configurations, whichever backend made the rows
-    from ..robot.collision import run_clearance
-
-    arrays["clearance"], metadata["min_clearance"] = run_clearance(
-        scenario.robot, arrays["t"], arrays["base_pose"], arrays["phi"]
-    )
     if extra_metadata:
         metadata.update(extra_metadata)
     # metadata is the one non-array entry of SimulationResult.arrays (its docstring says so)
     arrays["metadata"] = metadata  # type: ignore[assignment]
-    result.run = Run.from_mapping(arrays, source=f"<{scenario.name} run>")
+    result.run = Run.from_mapping(arrays, source=f"<{sc.name} run>")
     result.metadata = metadata
     result.metrics = summarize(result.run.to_arrays()) if result.run.num_samples else {}
     return result
 
 
-def _run_excitation(scenario: Any, arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """The run file's ``excitation`` key from the recorded motion (:mod:`ffadapt.analysis.excitation`).
+def _run_excitation(scenario: Scenario, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """The run file's ``excitation`` key from the recorded motion.
 
-    NaN where it cannot be computed (fewer rows than a window, a non-finite state).
+    The measure of :mod:`ffadapt.analysis.excitation`; NaN where it cannot be computed
+    (fewer rows than a window, a non-finite state).
     """
-    from ..analysis.excitation import excitation_measure, motion_regressors, parameter_scales
-
     t = arrays["t"]
     nan = np.full(t.shape, np.nan)
     if t.size < 3 or t[-1] - t[0] < scenario.excitation_window:

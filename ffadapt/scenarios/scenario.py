@@ -26,6 +26,7 @@ from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..sim.actuators import ActuatorModel
 from ..sim.sensors import SensorNoise
+from ..sim.settings import MAX_STEPS, RunSettings
 from ..sim.trajectory import InclinedCircle
 from ..validation import check_type, check_vector, real
 
@@ -69,8 +70,9 @@ class Scenario:
         reading: controller reading ("exact" or "printed"). dls_damping: [kg m].
         nullspace_gain, centering_gain: the controller's null-space term (K_n [1/s], K_c
             [rad^2/s]; docs/controller.md).
-        sensors, sensor_seed: what the controller measures (:class:`~ffadapt.sim.sensors.SensorNoise`,
-            sampled mode) and the noise's seed; None: the exact state.
+        sensors, sensor_seed: what the controller measures
+            (:class:`~ffadapt.sim.sensors.SensorNoise`, sampled mode) and the noise's seed;
+            None: the exact state.
         actuators: between command and applied torque
             (:class:`~ffadapt.sim.actuators.ActuatorModel`); None: the command as it is.
         excitation_window: window of the run file's excitation measure [s]
@@ -170,6 +172,45 @@ class Scenario:
         )  # checked as vectors by __post_init__
 
     # ------------------------------------------------------------------ derived
+    def run_settings(
+        self,
+        *,
+        duration: float | None = None,
+        dt: float | None = None,
+        mode: str | None = None,
+        control_rate: float | None = None,
+        record_dt: float | None = None,
+        check_limits: bool = True,
+    ) -> RunSettings:
+        """A run's settings: those given, the scenario's for the others, checked once.
+
+        The scenario's control rate serves in sampled mode (1 kHz if it has none); a
+        control rate given with continuous mode is refused. Rows are spaced by
+        ``record_dt`` if given; else, in continuous mode, by the scenario's ``record_dt`` as a
+        whole number of steps (at least one); else every control sample.
+
+        Raises:
+            ConfigError: naming the setting that is wrong (:class:`RunSettings`).
+        """
+        mode = self.mode if mode is None else mode
+        dt = self.dt if dt is None else dt
+        duration = self.duration if duration is None else duration
+        if control_rate is None and mode == "sampled":
+            control_rate = self.control_rate
+        if record_dt is None and mode == "continuous" and self.record_dt is not None:
+            RunSettings.count_steps(duration, dt)  # dt and duration first, as RunSettings does
+            step = float(dt)
+            steps = self.record_dt / step
+            if not (math.isfinite(steps) and steps <= MAX_STEPS):
+                raise ConfigError(
+                    f"record_dt with dt = {step:g} s is {steps:.3g} steps; at most {MAX_STEPS:.0e}"
+                )
+            record_dt = step * max(1, round(steps))
+        return RunSettings(
+            dt=dt, duration=duration, mode=mode, control_rate=control_rate,
+            record_dt=record_dt, check_limits=check_limits,
+        )  # fmt: skip
+
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Inverted-chain state at rest (zero momentum) at ``phi0``, ``base_pose0``."""
         q_b = self.robot.base_configuration(self.base_pose0, self.phi0)

@@ -9,23 +9,26 @@ from .actuators import ActuatorModel, Actuators
 from .compiled import BACKENDS, CompiledSimulator, resolve_backend
 from .loop import Simulator
 from .recording import SimulationResult, lyapunov_functions
+from .schema import SCHEMA, row_shapes
 from .sensors import SensorModel, SensorNoise
-from .settings import MODES, check_settings
+from .settings import MODES, RunSettings
 from .trajectory import Excitation, InclinedCircle
 
 __all__ = [
     "BACKENDS",
     "MODES",
+    "SCHEMA",
     "ActuatorModel",
     "Actuators",
     "CompiledSimulator",
     "Excitation",
     "InclinedCircle",
+    "RunSettings",
     "SensorModel",
     "SensorNoise",
     "SimulationResult",
     "Simulator",
-    "check_settings",
     "lyapunov_functions",
     "resolve_backend",
+    "row_shapes",
 ]

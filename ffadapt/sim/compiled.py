@@ -34,6 +34,8 @@ from ..dynamics.regressor import Regressor
 from ..exceptions import BackendUnavailable, ConfigError, ModelError
 from ..robot.model import FreeFloatingRobot
 from ..robot.urdf import to_xml
+from ..validation import check_type
+from .settings import RunSettings
 from .trajectory import InclinedCircle
 
 if TYPE_CHECKING:  # ffadapt.scenarios.run imports this module (at run time, inside functions)
@@ -46,9 +48,6 @@ try:  # built by pip install unless FFADAPT_BUILD_CORE=0
 except ImportError as e:  # pragma: no cover - depends on the install
     _core = None
     _IMPORT_ERROR = str(e).splitlines()[0] if str(e) else type(e).__name__
-
-#: the most integration steps one compiled run takes (the core counts them in 64 bits)
-MAX_STEPS = 2**62
 
 #: the backends simulate() accepts
 BACKENDS = ("auto", "compiled", "python")
@@ -227,7 +226,7 @@ def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> Any:
 
 
 class CompiledSimulator:
-    """:class:`ffadapt.scenarios.run.Simulator` on the compiled core.
+    """:class:`ffadapt.sim.loop.Simulator` on the compiled core.
 
     The same arguments, the same settings checks, the same run result (rows, stop categories
     and messages); a run makes no Python call per step (only a poll every few hundred steps
@@ -247,38 +246,33 @@ class CompiledSimulator:
         plant_model: pin.Model,
         controller: Controller,
         trajectory: Callable[[float], Reference],
+        settings: RunSettings,
         *,
-        dt: float,
-        mode: str = "continuous",
-        control_rate: float | None = None,
-        record_dt: float | None = None,
         a_true: np.ndarray | None = None,
-        check_limits: bool = True,
     ) -> None:
-        """Check the core, the closed loop and the settings; build the core's simulator."""
-        from .settings import check_settings, record_every
-
+        """Check the core and the closed loop; build the core's simulator."""
         core()
+        check_type(settings, RunSettings, "settings")
         if not supports(controller, trajectory):
             resolve_backend("compiled", controller, trajectory)  # raises, naming them
         # supports() has checked the exact types: an AdaptiveController on an InclinedCircle
         adaptive = cast(AdaptiveController, controller)
         circle = cast(InclinedCircle, trajectory)
-        self.substeps = check_settings(dt, mode, control_rate)
+        self.settings = settings
         self.robot = robot
         self.controller = adaptive
         self.trajectory = circle
-        self.dt = float(dt)
-        self.mode = mode
-        self.control_rate = control_rate
-        self.record_every = record_every(record_dt, self.dt * self.substeps)
+        self.dt = settings.dt
+        self.mode = settings.mode
+        self.substeps = settings.substeps
+        self.record_every = settings.record_every
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
         Gamma = None if self.a_true is None else np.asarray(adaptive.gains.Gamma)
         lo, hi = robot.limits.lower, robot.limits.upper
         self._sim = core().Simulator(
             make_plant(robot, plant_model), make_controller(adaptive),
-            make_trajectory(circle), self.dt, mode, self.substeps, self.record_every,
-            bool(check_limits), Gamma, self.a_true, np.asarray(lo, dtype=float),
+            make_trajectory(circle), self.dt, self.mode, self.substeps, self.record_every,
+            settings.check_limits, Gamma, self.a_true, np.asarray(lo, dtype=float),
             np.asarray(hi, dtype=float), list(robot.inverted_joint_names),
         )  # fmt: skip
 
@@ -286,28 +280,18 @@ class CompiledSimulator:
         self,
         q0: np.ndarray,
         v0: np.ndarray,
-        duration: float,
         *,
         progress: bool = False,
         raise_on_divergence: bool = False,
     ) -> SimulationResult:
-        """As :meth:`ffadapt.scenarios.run.Simulator.run`."""
+        """As :meth:`ffadapt.sim.loop.Simulator.run`."""
         from ..control.signals import Measurement
         from ..exceptions import SimulationDiverged
         from .recording import SimulationResult
-        from .settings import check_recording, check_settings
 
-        check_settings(self.dt, self.mode, self.control_rate, duration)
-        check_recording(duration, self.dt, self.dt * self.substeps * self.record_every)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
         self.controller._measured(Measurement(0.0, q, v))  # the reference's input checks
-        steps = round(duration / self.dt)
-        if steps > MAX_STEPS:
-            raise ConfigError(
-                f"duration {duration:g} s is {steps:.3g} steps of dt = {self.dt:g} s, more than "
-                f"the compiled core runs ({MAX_STEPS:.3g})"
-            )
-        ctrl_steps = steps // self.substeps
+        steps, ctrl_steps = self.settings.steps, self.settings.control_steps
         bar, callback = None, None
         if progress:
             from tqdm.auto import tqdm

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -39,11 +38,11 @@ from ..validation import all_finite, check_type
 from .actuators import ActuatorModel, Actuators
 from .recording import Recorder, SimulationResult, lyapunov_functions, world_aligned, world_momentum
 from .sensors import SensorModel, SensorNoise
-from .settings import check_recording, check_settings, record_every
+from .settings import RunSettings
 
 
 class _Stop(Exception):
-    """Ends a run early with a message and its category (:data:`~ffadapt.analysis.runfile.STOP_REASONS`)."""
+    """Ends a run early with a message and its category (a run file's ``stop_reason``)."""
 
     def __init__(self, reason: str, message: str) -> None:
         self.reason = reason
@@ -70,14 +69,10 @@ class Simulator:
             ``Regressor.model_with(a_true)``).
         controller: a :class:`Controller`.
         trajectory: ``t -> Reference``.
-        dt: integration step [s].
-        mode: ``"continuous"`` or ``"sampled"``.
-        control_rate: controller rate [Hz] (sampled mode).
-        record_dt: spacing of recorded rows [s], a multiple of the step (continuous) or of
-            the control period (sampled); default: every step / every control sample.
+        settings: step, mode, control rate, duration, row spacing, limits
+            (:class:`~ffadapt.sim.settings.RunSettings`, checked when made).
         a_true: (p,) true parameters, only for the Lyapunov function of the record (the
             controller never sees them).
-        check_limits: stop when a joint leaves its position limits.
         sensors: noise, quantisation and latency of what the controller measures
             (:class:`~ffadapt.sim.sensors.SensorNoise`; sampled mode only), or None for the
             exact state.
@@ -93,19 +88,15 @@ class Simulator:
         plant_model: pin.Model,
         controller: Controller,
         trajectory: Callable[[float], Reference],
+        settings: RunSettings,
         *,
-        dt: float,
-        mode: str = "continuous",
-        control_rate: float | None = None,
-        record_dt: float | None = None,
         a_true: np.ndarray | None = None,
-        check_limits: bool = True,
         sensors: SensorNoise | None = None,
         sensor_seed: int = 0,
         actuators: ActuatorModel | None = None,
     ) -> None:
-        """Check the arguments and settings; allocate the plant's Data and the torque buffer."""
-        self.substeps = check_settings(dt, mode, control_rate)
+        """Check the arguments; allocate the plant's Data and the torque buffer."""
+        check_type(settings, RunSettings, "settings")
         check_type(robot, FreeFloatingRobot, "robot")
         check_type(plant_model, pin.Model, "plant_model")
         check_type(controller, Controller, "controller")
@@ -115,24 +106,22 @@ class Simulator:
             check_type(sensors, SensorNoise, "sensors")
         if actuators is not None:
             check_type(actuators, ActuatorModel, "actuators")
-        check_sensing(mode, sensors, actuators)
+        check_sensing(settings.mode, sensors, actuators)
+        self.settings = settings
         self.sensors: SensorModel | None = None
-        if sensors is not None:
-            # sampled mode, whose positive control rate check_settings has made sure of
-            rate = cast(float, control_rate)
-            self.sensors = SensorModel(robot, sensors, 1.0 / float(rate), sensor_seed)
+        if sensors is not None:  # sampled mode (check_sensing)
+            self.sensors = SensorModel(robot, sensors, settings.control_period, sensor_seed)
         self.actuators = None if actuators is None else Actuators(actuators, robot.limits.effort)
         self.robot = robot
         self.plant = plant_model
         self.pdata = plant_model.createData()
         self.controller = controller
         self.trajectory = trajectory
-        self.dt = float(dt)
-        self.mode = mode
-        self.control_rate = control_rate
-        self.record_every = record_every(record_dt, self.dt * self.substeps)
+        self.dt = settings.dt
+        self.mode = settings.mode
+        self.substeps = settings.substeps
+        self.record_every = settings.record_every
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
-        self.check_limits = check_limits
         self._Gamma = None
         gains = getattr(controller, "gains", None)
         if gains is not None and self.a_true is not None:
@@ -212,17 +201,6 @@ class Simulator:
             raise _Stop("non_finite", f"controller returned a non-finite torque at t = {t:.6g} s")
         return out, ref
 
-    def _accel(self, q: np.ndarray, v: np.ndarray, tau_urdf: np.ndarray) -> np.ndarray:
-        self._tau_full[6:] = self.robot.phi_to_inverted(tau_urdf)
-        return pin.aba(self.plant, self.pdata, q, v, self._tau_full)
-
-    @staticmethod
-    def _pullback(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Rate of the tangent increment Θ at q for a velocity ``v`` at ``q ⊕ Θ``."""
-        out = v.copy()
-        out[:6] = pin.Jlog6(pin.exp6(theta[:6])).dot(v[:6])
-        return out
-
     def _rk4_step(
         self,
         t: float,
@@ -271,7 +249,8 @@ class Simulator:
             elif act is not None and act.model.lag > 0.0:
                 tau[6:] = self.robot.phi_to_inverted(act.applied(ti))
             a = pin.aba(m, pd, qi, vi, tau)
-            # the pullback of the velocity to the tangent space at q (:meth:`_pullback`)
+            # the velocity pulled back to the tangent space at q: the rate of Θ is
+            # Jlog6(exp6(Θ)) v for a velocity v at q ⊕ Θ
             d_root = pin.Jlog6(pin.exp6(th[:6])).dot(vi[:6])
             parts = (d_root, vi[6:], a, out.state_derivative) if continuous else (d_root, vi[6:], a)
             k.append(np.concatenate(parts))
@@ -333,7 +312,7 @@ class Simulator:
         """Raise :class:`_Stop` if the state after a step is not finite or beyond a limit."""
         if not (all_finite(q) and all_finite(v) and all_finite(xc)):
             raise _Stop("non_finite", f"non-finite state at t = {t:.6g} s")
-        if self.check_limits:
+        if self.settings.check_limits:
             for i, (p, (lo, hi)) in enumerate(zip(q[7:].tolist(), self._limits)):
                 if p < lo or p > hi:
                     name = self.robot.inverted_joint_names[i]
@@ -346,12 +325,11 @@ class Simulator:
         self,
         q0: np.ndarray,
         v0: np.ndarray,
-        duration: float,
         *,
         progress: bool = False,
         raise_on_divergence: bool = False,
     ) -> SimulationResult:
-        """Simulate from the inverted-chain state ``(q0, v0)`` for ``duration`` seconds.
+        """Simulate from the inverted-chain state ``(q0, v0)`` for the settings' duration.
 
         A run that diverges (non-finite state, a joint beyond its limits, an error in the
         controller) or is interrupted (``KeyboardInterrupt``: Ctrl-C, or SIGTERM where the
@@ -365,26 +343,21 @@ class Simulator:
         every array on this path is tiny.
         """
         with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
-            return self._run(
-                q0, v0, duration, progress=progress, raise_on_divergence=raise_on_divergence
-            )
+            return self._run(q0, v0, progress=progress, raise_on_divergence=raise_on_divergence)
 
     def _run(
-        self, q0: np.ndarray, v0: np.ndarray, duration: float, *, progress: bool,
-        raise_on_divergence: bool,
-    ) -> SimulationResult:  # fmt: skip
+        self, q0: np.ndarray, v0: np.ndarray, *, progress: bool, raise_on_divergence: bool
+    ) -> SimulationResult:
         """:meth:`run`'s loop."""
-        check_settings(self.dt, self.mode, self.control_rate, duration)
-        check_recording(duration, self.dt, self.dt * self.substeps * self.record_every)
-        steps = round(duration / self.dt)
-        ctrl_steps = steps // self.substeps
-        rows = ctrl_steps // self.record_every + 1
+        ctrl_steps, rows = self.settings.control_steps, self.settings.rows
         p = 0
         probe = self.controller.parameter_estimate(np.zeros(self.controller.state_size()))
         if probe is not None:
             p = len(probe)
-        rec = Recorder(rows, self.n, p, sensors=self.sensors is not None,
-                        actuators=self.actuators is not None)  # fmt: skip
+        groups = ("sensors",) * (self.sensors is not None) + ("actuators",) * (
+            self.actuators is not None
+        )
+        rec = Recorder(rows, self.n, p, groups)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
         self._refs = []
         ref0 = self._reference(0.0)

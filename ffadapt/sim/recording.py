@@ -14,10 +14,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .schema import row_shapes
+
 
 @dataclass
 class SimulationResult:
-    """Recorded samples of one run (arrays with time on axis 0), see :mod:`ffadapt.analysis.runfile`.
+    """Recorded samples of one run (arrays with time on axis 0), see :mod:`ffadapt.sim.schema`.
 
     Attributes:
         arrays: run-file arrays (``t``, ``base_pose``, ..., ``momentum``); ``a_true`` and
@@ -47,34 +49,23 @@ class SimulationResult:
 
 
 class Recorder:
-    """Preallocated row storage for the run file (no per-sample list growth)."""
+    """Preallocated rows of the keys the loop records (:func:`ffadapt.sim.schema.row_shapes`).
 
-    def __init__(  # noqa: D107
-        self, rows: int, n: int, p: int, *, sensors: bool = False, actuators: bool = False
-    ) -> None:
-        shapes: dict[str, tuple[int, ...]] = {
-            "t": (),
-            "base_pose": (7,),
-            "base_twist": (6,),
-            "phi": (n,),
-            "dphi": (n,),
-            "tau": (n,),
-            "ee_pose": (7,),
-            "ee_twist": (6,),
-            "ee_pose_des": (7,),
-            "ee_twist_des": (6,),
-            "a_hat": (p,),
-            "lyapunov": (),
-            "lyapunov_paper": (),
-            "clearance": (),
-            "momentum": (6,),
+    Args:
+        rows: capacity (the rows the run records when it completes).
+        n: arm joints.
+        p: entries of the controller's parameter estimate (0 if it has none).
+        groups: the run's optional key groups (``"sensors"``, ``"actuators"``).
+
+    Attributes:
+        data: ``{key: (rows, *shape)}`` arrays, NaN until filled.
+        k: rows filled.
+    """
+
+    def __init__(self, rows: int, n: int, p: int, groups: tuple[str, ...] = ()) -> None:  # noqa: D107
+        self.data = {
+            key: np.full((rows, *shape), np.nan) for key, shape in row_shapes(n, groups, p).items()
         }
-        if sensors:
-            shapes.update(ee_pose_measured=(7,), ee_twist_measured=(6,), phi_measured=(n,),
-                          dphi_measured=(n,))  # fmt: skip
-        if actuators:
-            shapes["tau_commanded"] = (n,)
-        self.data = {k: np.full((rows, *s), np.nan) for k, s in shapes.items()}
         self.k = 0
 
     def trimmed(self) -> dict[str, np.ndarray]:

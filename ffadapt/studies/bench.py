@@ -6,7 +6,7 @@ affects all alike), after a warm-up, as the median over repetitions of the mean 
 of calls. What is timed:
 
 * **floors**: the bare Pinocchio calls that cannot be avoided. The controller floor is what
-  :meth:`ffadapt.dynamics.regressor.Regressor.update` asks of Pinocchio for one controller evaluation
+  :meth:`ffadapt.dynamics.Regressor.update` asks of Pinocchio for one controller evaluation
   on the known-link model: ``crba``, ``computeCoriolisMatrix`` and, for each uncertain body
   that is not the root, ``getJointJacobian`` and ``getJointJacobianTimeVariation`` (LOCAL;
   they read what ``computeCoriolisMatrix`` left in ``data``). The plant floor is one ``aba``
@@ -25,10 +25,11 @@ of calls. What is timed:
   7, 14 and 28 revolute joints (alternating z and y axes) between the paper's base and target,
   with the exponent ``k`` of ``cost ~ n^k`` fitted by least squares in log-log.
 
-Both backends are measured (``--backend`` selects one): the compiled core (:mod:`ffadapt.sim.compiled`)
-with its floors timed in a C++ loop in the same run (the same Pinocchio calls, no Python in
-between), and the Python reference with its floors timed from Python. The compiled figures
-are the JSON's top-level keys, the Python ones the same keys under ``"python"``.
+Both backends are measured (``--backend`` selects one): the compiled core
+(:mod:`ffadapt.sim.compiled`) with its floors timed in a C++ loop in the same run (the same
+Pinocchio calls, no Python in between), and the Python reference with its floors timed from
+Python. The compiled figures are the JSON's top-level keys, the Python ones the same keys
+under ``"python"``.
 
 Targets, for the compiled backend: controller <= 1.5 x
 its floor; continuous RK4 step <= 1.3 x (4 x (controller floor + plant floor)); real time x 20
@@ -285,6 +286,7 @@ def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[
     Python call is timed).
     """
     from ..sim.compiled import CompiledSimulator, make_controller, make_plant, make_regressor
+    from ..sim.settings import RunSettings
 
     q, v, t = case.q, case.v, case.t
     reg = make_regressor(case.regressor)
@@ -295,8 +297,9 @@ def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[
     tau = np.zeros(case.robot.n)
     sims = {
         mode: CompiledSimulator(case.robot, case.plant, case.controller, case.trajectory,
-                                dt=1e-3, mode=mode,
-                                control_rate=1000.0 if mode == "sampled" else None)._sim
+                                RunSettings(dt=1e-3, duration=1e-3, mode=mode,
+                                            control_rate=1000.0 if mode == "sampled" else None),
+                                )._sim
         for mode in (("continuous", "sampled") if with_sampled else ("continuous",))
     }  # fmt: skip
     out: dict[str, Callable[[int], float]] = {

@@ -18,6 +18,7 @@ from ..control.signals import Measurement, Reference
 from ..dynamics.regressor import Regressor
 from ..robot.model import FreeFloatingRobot
 from ..sim.loop import Simulator
+from ..sim.settings import RunSettings
 from ..sim.trajectory import InclinedCircle
 
 
@@ -84,8 +85,9 @@ class Case:
         Each call starts from the same fixed state, the time advancing by dt per call.
         """
         dt = 1e-3  # [s]
-        sim = Simulator(self.robot, self.plant, self.controller, self.trajectory, dt=dt,
-                        mode=mode, control_rate=1000.0 if mode == "sampled" else None)  # fmt: skip
+        settings = RunSettings(dt=dt, duration=dt, mode=mode,
+                               control_rate=1000.0 if mode == "sampled" else None)  # fmt: skip
+        sim = Simulator(self.robot, self.plant, self.controller, self.trajectory, settings)
         q, v = self.q, self.v
         k = [0]
 

@@ -20,11 +20,13 @@ from ..analysis.plots import figure_names, write_figures
 from ..analysis.runfile import RUN_FILE_NAME, json_default, save_run
 from ..exceptions import ConfigError, Interrupted, SimulationDiverged
 from ..outputs import check_layout, write_atomic
-from ..scenarios.run import check_run, simulate
+from ..scenarios.run import execute, plan_run
 from ..scenarios.scenario import Scenario
 from ..sim.recording import SimulationResult
-from ..sim.settings import check_recording, resolve_settings, row_spacing
 from ..validation import finite_or_null
+
+#: the settings a comparison passes to each run (:func:`ffadapt.scenarios.plan_run`)
+RUN_OPTIONS = ("duration", "dt", "mode", "control_rate", "record_dt", "check_limits", "backend")
 
 
 def prepare_output(out: str | Path, force: bool) -> Path:
@@ -74,7 +76,8 @@ def run_comparison(
         force: write into an existing non-empty ``out``.
         progress: show a progress bar per run (on stderr).
         log: ``log(line)`` for progress lines and warnings, or None.
-        settings: passed to :func:`ffadapt.scenarios.run.simulate` (duration, dt, mode, ...).
+        settings: passed to :func:`ffadapt.scenarios.plan_run` (duration, dt, mode,
+            control_rate, record_dt, check_limits, backend).
 
     Everything simulated is written even if a run diverges; then
     :class:`~ffadapt.exceptions.SimulationDiverged` is raised after writing.
@@ -84,11 +87,12 @@ def run_comparison(
     user_metadata = dict(settings.pop("extra_metadata", None) or {})
     if fmt not in ("png", "pdf", "svg"):
         raise ConfigError(f"figure format must be png, pdf or svg, got {fmt!r}")
-    duration, dt, mode, rate = resolve_settings(
-        scenario, **{k: settings.get(k) for k in ("duration", "dt", "mode", "control_rate")}
+    unknown = sorted(set(settings) - set(RUN_OPTIONS))
+    if unknown:
+        raise ConfigError(f"run_comparison: unknown setting(s) {unknown}; known: {RUN_OPTIONS}")
+    run_settings = scenario.run_settings(
+        **{k: settings[k] for k in RUN_OPTIONS if k in settings and k != "backend"}
     )
-    spacing = row_spacing(scenario, dt, mode, rate, settings.get("record_dt"))
-    check_recording(duration, dt, spacing or (dt if rate is None else 1.0 / rate))
     labels = [
         k
         for k in scenario.runs
@@ -98,10 +102,16 @@ def run_comparison(
     ]
     if not labels:
         raise ConfigError(f"--adapt {adapt}: scenario {scenario.name!r} has no such run")
-    # every run's controller, sensing and backend checked before anything is written
-    controllers = {label: scenario.make_controller(label, rate) for label in labels}
-    for controller in controllers.values():
-        check_run(scenario, controller, mode=mode, backend=settings.get("backend", "auto"))
+    # every run planned (settings, controller, sensing, backend checked) before anything is
+    # written
+    plans = {
+        label: plan_run(
+            scenario,
+            controller=scenario.make_controller(label, run_settings.control_rate),
+            **settings,
+        )
+        for label in labels
+    }
     out = prepare_output(out, force)
     check_layout(
         out,
@@ -116,13 +126,7 @@ def run_comparison(
         if log:
             log(f"simulating {label} ...")
         extra = {**user_metadata, "run": label}
-        res = simulate(
-            scenario,
-            controller=controllers[label],
-            progress=progress,
-            extra_metadata=extra,
-            **settings,
-        )
+        res = execute(plans[label], progress=progress, extra_metadata=extra)
         (out / label).mkdir(exist_ok=True)
         save_run(out / label / RUN_FILE_NAME, res.run)
         results[label] = res

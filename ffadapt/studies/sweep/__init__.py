@@ -30,10 +30,11 @@ Rows (:data:`DRAW_COLUMNS`, the metrics, :data:`STATUS_COLUMNS`) are determinist
 configuration, except ``wall_time``.
 
 Modules: :mod:`~ffadapt.studies.sweep.config` (distributions, :class:`SweepConfig`, TOML),
-:mod:`~ffadapt.studies.sweep.draws`, :mod:`~ffadapt.studies.sweep.evaluation`, :mod:`~ffadapt.studies.sweep.backends`,
-:mod:`~ffadapt.studies.sweep.storage` (output directory, parts, table), :mod:`~ffadapt.studies.sweep.report`
-(success, summary line, plots) and :mod:`~ffadapt.studies.sweep.run` (:func:`run_sweep`); the names
-below are re-exported here.
+:mod:`~ffadapt.studies.sweep.draws`, :mod:`~ffadapt.studies.sweep.evaluation`,
+:mod:`~ffadapt.studies.sweep.backends`, :mod:`~ffadapt.studies.sweep.storage` (output
+directory, parts, table), :mod:`~ffadapt.studies.sweep.report` (success, summary line,
+plots) and :mod:`~ffadapt.studies.sweep.run` (:func:`run_sweep`); the names below are
+re-exported here.
 """
 
 from __future__ import annotations

@@ -121,19 +121,16 @@ def check_evaluator(evaluate: Evaluator, config: SweepConfig) -> None:
     for b, body in enumerate(("base", "target")):
         if not is_physical(a_true[10 * b : 10 * b + 10]):
             raise ConfigError(f"draw 0: the true {body} parameters are not physical")
-    from ...sim.compiled import resolve_backend
-    from ...sim.settings import check_recording, resolve_settings, row_spacing
+    from ...scenarios.run import plan_run
 
     # the run settings simulate() would refuse in every draw (a duration shorter than a
     # step, more rows than a run may record) fail here, naming the configuration
     try:
-        duration, dt, mode, rate = resolve_settings(sc, duration=config.duration)
-        spacing = row_spacing(sc, dt, mode, rate, sc.record_dt)
-        check_recording(duration, dt, spacing or (dt if rate is None else 1.0 / rate))
+        sc.run_settings(duration=config.duration, record_dt=sc.record_dt)
     except ConfigError as e:
         raise ConfigError(f"sweep.duration = {config.duration:g}: {e}") from e
     # a compiled backend that is not built, or cannot run this scenario, fails here
-    resolve_backend(config.backend, sc.controller(), sc.trajectory(), sc.sensors, sc.actuators)
+    plan_run(sc, duration=config.duration, record_dt=sc.record_dt, backend=config.backend)
 
 
 def evaluate_draw(draw: Draw, config: SweepConfig, evaluate: Evaluator) -> list[dict[str, Any]]:
