@@ -73,6 +73,12 @@ class AdaptiveController(Controller):
             weight 0), used by the null-space term. Default 0 (pure damping ``-K_n phidot_r``).
         regressor: a :class:`~ffadapt.dynamics.regressor.Regressor` to reuse (built if None).
 
+    Attributes:
+        centering_mid: (n,) middle of each joint's range, inverted chain's coordinates [rad]
+            (0 for an unlimited joint).
+        centering_weight: (n,) 1 / half-range² of each joint [1/rad²] (0 for an unlimited
+            joint), the W of the joint-centring rate.
+
     State: ``[a_hat (p), phidot_r (n)]`` in the exact reading, ``[a_hat]`` in the printed one.
     """
 
@@ -123,9 +129,9 @@ class AdaptiveController(Controller):
         # (φ' = -reversed(φ)); unlimited joints get weight 0
         lo, hi = -robot.limits.upper[::-1], -robot.limits.lower[::-1]
         finite = np.isfinite(lo) & np.isfinite(hi)
-        self._mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+        self.centering_mid = np.where(finite, 0.5 * (lo + hi), 0.0)
         half = np.where(finite, 0.5 * (hi - lo), 1.0)
-        self._centering_weight = np.where(finite, 1.0 / half**2, 0.0)
+        self.centering_weight = np.where(finite, 1.0 / half**2, 0.0)
         self._zeros_n = np.zeros(self.n)
 
     # ------------------------------------------------------------------ interface
@@ -139,7 +145,7 @@ class AdaptiveController(Controller):
 
     def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
         """``[a_hat0, phidot_r(0)]`` with ``phidot_r(0) = -H_em^+ H_e eta(0)`` (11b)."""
-        q, v = self._measured(measurement)
+        q, v = self.check_measurement(measurement)
         eta_L, _, _, _ = self._output_reference(q, v, reference)
         if self.reading == "printed":
             return self.a_hat0.copy()
@@ -176,7 +182,7 @@ class AdaptiveController(Controller):
             SingularityError: ``H_em_hat`` is rank deficient and ``dls_damping`` is 0.
         """
         p = self.p
-        q, v = self._measured(measurement)
+        q, v = self.check_measurement(measurement)
         state = check_vector(state, self.state_size(), "state")
         a_hat = state[:p]
         phidot = v[6:]
@@ -238,7 +244,12 @@ class AdaptiveController(Controller):
         )
 
     # ------------------------------------------------------------------ pieces
-    def _measured(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
+    def check_measurement(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, v)`` of a measurement, checked: shapes, finite, unit quaternion.
+
+        Raises:
+            StateError: naming ``measurement.q`` or ``measurement.v``.
+        """
         if not isinstance(m, Measurement):
             raise StateError("measurement", f"expected a Measurement, got {type(m).__name__}")
         q = check_vector(m.q, 7 + self.n, "measurement.q")
@@ -299,7 +310,7 @@ class AdaptiveController(Controller):
         """
         if self.centering_gain == 0.0:
             return self._zeros_n
-        return -self.centering_gain * self._centering_weight * (q[7:] - self._mid)
+        return -self.centering_gain * self.centering_weight * (q[7:] - self.centering_mid)
 
     def _dls_solve(self, H_em: np.ndarray, r: np.ndarray) -> np.ndarray:
         """``H_em^+ r`` for ``r`` (6,) or (6, k), with the damped least-squares inverse.

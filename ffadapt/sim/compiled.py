@@ -198,14 +198,14 @@ def make_controller(ctrl: AdaptiveController) -> Any:
         make_regressor(ctrl.regressor),
         np.asarray(g.K_v), np.asarray(g.Lambda), np.asarray(g.Lambda_q),
         np.asarray(g.Gamma_inv), ctrl.a_hat0, ctrl.adapt, ctrl.reading, ctrl.dls_damping,
-        ctrl.nullspace_gain, ctrl.centering_gain, ctrl._mid, ctrl._centering_weight,
+        ctrl.nullspace_gain, ctrl.centering_gain, ctrl.centering_mid, ctrl.centering_weight,
     )  # fmt: skip
 
 
 def make_trajectory(traj: InclinedCircle) -> Any:
     """The core's inclined circle (centre and plane as the Python object computed them)."""
     return core().InclinedCircle(
-        traj.center, traj._u, traj._w, np.asarray(traj.quat, dtype=float),
+        traj.center, traj.u, traj.w, np.asarray(traj.quat, dtype=float),
         float(traj.radius), float(traj.period), float(traj.ramp), float(traj.direction),
         float(traj.start_angle),
     )  # fmt: skip
@@ -290,7 +290,7 @@ class CompiledSimulator:
         from .recording import SimulationResult
 
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
-        self.controller._measured(Measurement(0.0, q, v))  # the reference's input checks
+        self.controller.check_measurement(Measurement(0.0, q, v))  # the reference's input checks
         steps, ctrl_steps = self.settings.steps, self.settings.control_steps
         bar, callback = None, None
         if progress:

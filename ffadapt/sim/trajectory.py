@@ -209,6 +209,16 @@ class InclinedCircle:
         """Centre of the circle [m]."""
         return self._center
 
+    @property
+    def u(self) -> np.ndarray:
+        """(3,) the plane's first axis, the world x axis."""
+        return self._u
+
+    @property
+    def w(self) -> np.ndarray:
+        """(3,) the plane's second axis, the world y axis turned by ``inclination`` about x."""
+        return self._w
+
     def angle(self, t: float) -> tuple[float, float, float]:
         """θ [rad], θ̇ [rad/s], θ̈ [rad/s^2] at time ``t``."""
         Om = self.direction * 2.0 * np.pi / self.period
@@ -227,7 +237,7 @@ class InclinedCircle:
         """The desired pose, twist and acceleration at time ``t`` [s] (world frame)."""
         th, dth, ddth = self.angle(t)
         c, s = np.cos(self.start_angle + th), np.sin(self.start_angle + th)
-        u, w = self._u, self._w
+        u, w = self.u, self.w
         e = self.excitation
         r, dr, ddr = (self.radius, 0.0, 0.0) if e is None else e.radius(t, self.radius)
         # p = centre + r(t) (c u + s w): radial unit vector n = c u + s w, tangent m
@@ -249,5 +259,5 @@ class InclinedCircle:
         """(num, 3) points of the full circle, for plots and the replay."""
         th = np.linspace(0.0, 2 * np.pi, num)
         return self._center + self.radius * (
-            np.outer(np.cos(th), self._u) + np.outer(np.sin(th), self._w)
+            np.outer(np.cos(th), self.u) + np.outer(np.sin(th), self.w)
         )
