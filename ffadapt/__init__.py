@@ -7,12 +7,11 @@ Ctrl-C while they load reaches the command line's handler, not a traceback).
 
 from __future__ import annotations
 
-__version__ = "0.2.0"
-
 import importlib
 from typing import TYPE_CHECKING, Any
 
 from ._moved import install as _install_moved_paths
+from ._version import __version__
 from .exceptions import (
     ConfigError,
     FFAdaptError,

@@ -136,6 +136,11 @@ class MovedFinder(importlib.abc.MetaPathFinder):
 
 
 def install() -> None:
-    """Put the finder on :data:`sys.meta_path` (once)."""
-    if not any(isinstance(f, MovedFinder) for f in sys.meta_path):
-        sys.meta_path.append(MovedFinder())
+    """Put the finder first on :data:`sys.meta_path` (once).
+
+    First, so that a submodule of a moved package (``ffadapt.sweep.config``) is answered here
+    as the new module itself, never found again by the path finder in the new package's
+    folder and loaded a second time under the old name.
+    """
+    if not any(type(f).__name__ == "MovedFinder" for f in sys.meta_path):
+        sys.meta_path.insert(0, MovedFinder())

@@ -379,3 +379,13 @@ def test_metadata_not_serialisable_on_save(tmp_path: Path) -> None:
     arrays["metadata"]["gains"] = {"K": float("nan")}
     with pytest.raises(RunFileError, match="metadata cannot be written as JSON"):
         save_run(tmp_path / "trajectory.npz", arrays)
+
+
+def test_docs_show_the_schema() -> None:
+    """docs/runfiles.md holds the schema's table as ffadapt.sim.schema makes it."""
+    from pathlib import Path
+
+    from ffadapt.sim.schema import schema_table
+
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "runfiles.md").read_text("utf-8")
+    assert schema_table() in docs, "regenerate the table: ffadapt.sim.schema.schema_table()"

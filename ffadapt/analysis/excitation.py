@@ -60,20 +60,20 @@ def weighted_parameter_error(a_hat: np.ndarray, a_true: np.ndarray) -> float:
 def motion_regressors(
     robot: FreeFloatingRobot, regressor: Regressor, arrays: Mapping[str, np.ndarray]
 ) -> np.ndarray:
-    """(N, 6+n, p) regressors ``Φ`` of the recorded motion at every row of a run."""
+    """(N, 6+n, p) regressors ``Φ`` of the recorded motion at every row of a run.
+
+    The rows are the run file's (world-aligned end-effector twist, joints in URDF order and
+    sign), turned into inverted-chain states: the pose as it is, the twist rotated into the
+    end-effector frame (LOCAL), φ' = -reversed(φ).
+    """
     t = np.asarray(arrays["t"], dtype=float)
     N = t.size
-    q = np.empty((N, 7 + robot.n))
-    v = np.empty((N, 6 + robot.n))
-    for k in range(N):
-        pose = arrays["ee_pose"][k]
-        R = pin.XYZQUATToSE3(pose).rotation
-        twist_local = np.concatenate(
-            [R.T @ arrays["ee_twist"][k][:3], R.T @ arrays["ee_twist"][k][3:]]
-        )
-        q[k], v[k] = robot.inverted_state_from_ee(
-            pose, arrays["phi"][k], twist_local, arrays["dphi"][k]
-        )
+    pose = np.asarray(arrays["ee_pose"], dtype=float)
+    twist = np.asarray(arrays["ee_twist"], dtype=float).reshape(N, 2, 3)
+    R = np.array([pin.Quaternion(x[6], x[3], x[4], x[5]).toRotationMatrix() for x in pose])
+    twist_local = np.einsum("kji,kbj->kbi", R, twist).reshape(N, 6)  # R^T per 3-block
+    q = np.concatenate([pose, robot.phi_to_inverted(arrays["phi"])], axis=1)
+    v = np.concatenate([twist_local, robot.phi_to_inverted(arrays["dphi"])], axis=1)
     vdot = np.gradient(v, t, axis=0) if N > 2 else np.zeros_like(v)
     out = np.empty((N, 6 + robot.n, regressor.n_params))
     for k in range(N):

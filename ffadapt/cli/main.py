@@ -17,7 +17,7 @@ import threading
 from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
-from .. import __version__
+from .._version import __version__
 from ..exceptions import FFAdaptError, Interrupted
 
 #: subcommand modules under ffadapt.cli, in the order ``--help`` lists them

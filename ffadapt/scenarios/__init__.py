@@ -17,7 +17,7 @@ from .catalog import (
     practical_scenario,
     random_target_scenario,
 )
-from .run import RunPlan, execute, plan_run, simulate
+from .run import RunPlan, plan_run, simulate
 from .scenario import RUN_LABELS, Scenario, planned_parameters
 
 __all__ = [
@@ -25,7 +25,6 @@ __all__ = [
     "SCENARIOS",
     "RunPlan",
     "Scenario",
-    "execute",
     "get_scenario",
     "paper",
     "paper_excited_scenario",

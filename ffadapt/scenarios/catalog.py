@@ -239,7 +239,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
 }
 
 
-def get_scenario(name: str = "paper", **options: object) -> Scenario:
+def get_scenario(name: str = "practical", **options: object) -> Scenario:
     """A named scenario (see :data:`SCENARIOS`)."""
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ConfigError(f"unknown scenario {brief(name)}; known: {sorted(SCENARIOS)}")

@@ -1,11 +1,12 @@
 """Run a scenario: :func:`simulate` makes one run and its validated run file.
 
 A run is planned first (:func:`plan_run`): the settings resolved and checked into one
-:class:`~ffadapt.sim.settings.RunSettings`, the controller built, the sensing checked against
-the mode and the backend chosen — everything that can refuse a run refuses it there, before
-anything is simulated or written. :func:`execute` then runs the plan on the Python loop
-(:mod:`ffadapt.sim.loop`) or the compiled core (:mod:`ffadapt.sim.compiled`); after it,
-every row gets its clearance and excitation, and the run its metadata and metrics.
+:class:`~ffadapt.sim.settings.RunSettings`, the controller built, the backend chosen and its
+closed loop built (:class:`~ffadapt.sim.loop.Simulator` or
+:class:`~ffadapt.sim.compiled.CompiledSimulator`, whose constructors check the sensing
+against the mode) — everything that can refuse a run refuses it there, before anything is
+simulated or written. :meth:`RunPlan.run` then runs it; after the loop, every row gets its
+clearance and excitation, and the run its metadata and metrics.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from ..control.signals import Reference
 from ..exceptions import ConfigError, FFAdaptError
 from ..robot.collision import run_clearance
 from ..sim.compiled import CompiledSimulator, resolve_backend
-from ..sim.loop import Simulator, check_sensing
+from ..sim.loop import Simulator
 from ..sim.recording import SimulationResult
 from ..sim.settings import RunSettings
 from ..validation import brief, check_type
@@ -42,6 +43,7 @@ class RunPlan:
         settings: the run's settings (checked).
         backend: ``"compiled"`` or ``"python"``.
         trajectory: the desired motion, ``t -> Reference``.
+        simulator: the closed loop that runs it.
     """
 
     scenario: Scenario
@@ -49,20 +51,13 @@ class RunPlan:
     settings: RunSettings
     backend: str
     trajectory: Callable[[float], Reference]
+    simulator: Simulator | CompiledSimulator
 
-    def simulator(self) -> Simulator | CompiledSimulator:
-        """The closed loop of the plan's backend, built from the plan."""
-        sc = self.scenario
-        if self.backend == "compiled":
-            return CompiledSimulator(
-                sc.robot, sc.plant_model(), self.controller, self.trajectory, self.settings,
-                a_true=sc.a_true,
-            )  # fmt: skip
-        return Simulator(
-            sc.robot, sc.plant_model(), self.controller, self.trajectory, self.settings,
-            a_true=sc.a_true, sensors=sc.sensors, sensor_seed=sc.sensor_seed,
-            actuators=sc.actuators,
-        )  # fmt: skip
+    def run(
+        self, *, progress: bool = False, extra_metadata: dict[str, object] | None = None
+    ) -> SimulationResult:
+        """Run the plan and make its run file (:func:`simulate`'s second half)."""
+        return _execute(self, progress, extra_metadata)
 
 
 def plan_run(
@@ -94,11 +89,22 @@ def plan_run(
         duration=duration, dt=dt, mode=mode, control_rate=control_rate, record_dt=record_dt,
         check_limits=check_limits,
     )  # fmt: skip
-    check_sensing(settings.mode, scenario.sensors, scenario.actuators)
     ctrl = scenario.controller(adapt=bool(adapt)) if controller is None else controller
     trajectory = scenario.trajectory()
     chosen = resolve_backend(backend, ctrl, trajectory, scenario.sensors, scenario.actuators)
-    return RunPlan(scenario, ctrl, settings, chosen, trajectory)
+    loop: Simulator | CompiledSimulator
+    if chosen == "compiled":
+        loop = CompiledSimulator(
+            scenario.robot, scenario.plant_model(), ctrl, trajectory, settings,
+            a_true=scenario.a_true,
+        )  # fmt: skip
+    else:
+        loop = Simulator(
+            scenario.robot, scenario.plant_model(), ctrl, trajectory, settings,
+            a_true=scenario.a_true, sensors=scenario.sensors, sensor_seed=scenario.sensor_seed,
+            actuators=scenario.actuators,
+        )  # fmt: skip
+    return RunPlan(scenario, ctrl, settings, chosen, trajectory, loop)
 
 
 def simulate(
@@ -163,19 +169,18 @@ def simulate(
         control_rate=control_rate, record_dt=record_dt, check_limits=check_limits,
         backend=backend,
     )  # fmt: skip
-    return execute(plan, progress=progress, extra_metadata=extra_metadata)
+    return plan.run(progress=progress, extra_metadata=extra_metadata)
 
 
-def execute(
-    plan: RunPlan, *, progress: bool = False, extra_metadata: dict[str, object] | None = None
+def _execute(
+    plan: RunPlan, progress: bool, extra_metadata: dict[str, object] | None
 ) -> SimulationResult:
-    """Run a :class:`RunPlan` and make its run file (:func:`simulate`'s second half)."""
-    from .. import __version__
+    """:meth:`RunPlan.run`: the closed loop, then what is derived from its rows."""
+    from .._version import __version__
 
-    check_type(plan, RunPlan, "plan")
     sc, ctrl, settings = plan.scenario, plan.controller, plan.settings
     q0, v0 = sc.initial_state()
-    result = plan.simulator().run(q0, v0, progress=progress)
+    result = plan.simulator.run(q0, v0, progress=progress)
     arrays = result.arrays
     p = len(sc.a_true)
     if arrays["a_hat"].shape[1] != p:  # a controller without estimates

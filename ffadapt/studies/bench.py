@@ -331,7 +331,7 @@ def time_interleaved_compiled(
 def _run_benchmark(
     settings: Settings, log: Callable[[str], None] | None, backends: Sequence[str]
 ) -> dict[str, Any]:
-    from .. import __version__
+    from .._version import __version__
     from ..scenarios.catalog import practical_scenario
 
     say = log or (lambda msg: None)

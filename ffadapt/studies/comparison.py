@@ -20,7 +20,7 @@ from ..analysis.plots import figure_names, write_figures
 from ..analysis.runfile import RUN_FILE_NAME, json_default, save_run
 from ..exceptions import ConfigError, Interrupted, SimulationDiverged
 from ..outputs import check_layout, write_atomic
-from ..scenarios.run import execute, plan_run
+from ..scenarios.run import plan_run
 from ..scenarios.scenario import Scenario
 from ..sim.recording import SimulationResult
 from ..validation import finite_or_null
@@ -126,7 +126,7 @@ def run_comparison(
         if log:
             log(f"simulating {label} ...")
         extra = {**user_metadata, "run": label}
-        res = execute(plans[label], progress=progress, extra_metadata=extra)
+        res = plans[label].run(progress=progress, extra_metadata=extra)
         (out / label).mkdir(exist_ok=True)
         save_run(out / label / RUN_FILE_NAME, res.run)
         results[label] = res

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ... import __version__
+from ..._version import __version__
 from ...exceptions import ConfigError
 from ...outputs import check_layout, check_output_dir
 from .config import SweepConfig, _read_toml, _to_toml, _toml_value, config_from_dict
