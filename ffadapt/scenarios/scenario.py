@@ -25,7 +25,7 @@ from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..sim.actuators import ActuatorModel
-from ..sim.sensors import SensorNoise
+from ..sim.sensors import Sensors
 from ..sim.settings import MAX_STEPS, RunSettings
 from ..sim.trajectory import InclinedCircle
 from ..validation import check_type, check_vector, real
@@ -71,7 +71,7 @@ class Scenario:
         nullspace_gain, centering_gain: the controller's null-space term (K_n [1/s], K_c
             [rad^2/s]; docs/controller.md).
         sensors, sensor_seed: what the controller measures
-            (:class:`~ffadapt.sim.sensors.SensorNoise`, sampled mode) and the noise's seed;
+            (:class:`~ffadapt.sim.sensors.Sensors`, sampled mode) and the noise's seed;
             None: the exact state.
         actuators: between command and applied torque
             (:class:`~ffadapt.sim.actuators.ActuatorModel`); None: the command as it is.
@@ -98,7 +98,7 @@ class Scenario:
     dls_damping: float = 1e-6
     nullspace_gain: float = 2.0
     centering_gain: float = 0.5
-    sensors: SensorNoise | None = None
+    sensors: Sensors | None = None
     sensor_seed: int = 0
     actuators: ActuatorModel | None = None
     excitation_window: float = 5.0
@@ -139,7 +139,7 @@ class Scenario:
         if self.reading not in ("exact", "printed"):
             raise ConfigError(f"reading = {self.reading!r}: expected exact or printed")
         if self.sensors is not None:
-            check_type(self.sensors, SensorNoise, "sensors")
+            check_type(self.sensors, Sensors, "sensors")
         if self.actuators is not None:
             check_type(self.actuators, ActuatorModel, "actuators")
         if (

@@ -37,7 +37,7 @@ from ..robot.model import FreeFloatingRobot
 from ..validation import all_finite, check_type
 from .actuators import ActuatorModel, Actuators
 from .recording import Recorder, SimulationResult, lyapunov_functions, world_aligned, world_momentum
-from .sensors import SensorModel, SensorNoise
+from .sensors import MeasurementModel, Sensors
 from .settings import RunSettings
 
 
@@ -49,7 +49,7 @@ class _Stop(Exception):
         super().__init__(message)
 
 
-def check_sensing(mode: str, sensors: SensorNoise | None, actuators: ActuatorModel | None) -> None:
+def check_sensing(mode: str, sensors: Sensors | None, actuators: ActuatorModel | None) -> None:
     """Refuse a sensor model, actuator noise or lag outside sampled mode (ConfigError)."""
     if sensors is not None and mode != "sampled":
         raise ConfigError(
@@ -74,7 +74,7 @@ class Simulator:
         a_true: (p,) true parameters, only for the Lyapunov function of the record (the
             controller never sees them).
         sensors: noise, quantisation and latency of what the controller measures
-            (:class:`~ffadapt.sim.sensors.SensorNoise`; sampled mode only), or None for the
+            (:class:`~ffadapt.sim.sensors.Sensors`; sampled mode only), or None for the
             exact state.
         sensor_seed: seed of the sensor noise.
         actuators: saturation, noise and lag between command and applied torque
@@ -91,7 +91,7 @@ class Simulator:
         settings: RunSettings,
         *,
         a_true: np.ndarray | None = None,
-        sensors: SensorNoise | None = None,
+        sensors: Sensors | None = None,
         sensor_seed: int = 0,
         actuators: ActuatorModel | None = None,
     ) -> None:
@@ -103,14 +103,14 @@ class Simulator:
         if not callable(trajectory):
             raise ConfigError(f"trajectory: expected a function of time, got {trajectory!r:.60}")
         if sensors is not None:
-            check_type(sensors, SensorNoise, "sensors")
+            check_type(sensors, Sensors, "sensors")
         if actuators is not None:
             check_type(actuators, ActuatorModel, "actuators")
         check_sensing(settings.mode, sensors, actuators)
         self.settings = settings
-        self.sensors: SensorModel | None = None
+        self.sensors: MeasurementModel | None = None
         if sensors is not None:  # sampled mode (check_sensing)
-            self.sensors = SensorModel(robot, sensors, settings.control_period, sensor_seed)
+            self.sensors = sensors.model(robot, settings.control_period, sensor_seed)
         self.actuators = None if actuators is None else Actuators(actuators, robot.limits.effort)
         self.robot = robot
         self.plant = plant_model

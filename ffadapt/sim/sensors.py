@@ -49,9 +49,11 @@ latency                           1 period    one control period between samplin
 
 from __future__ import annotations
 
+import abc
 import math
 from collections import deque
 from dataclasses import dataclass, fields, replace
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -61,8 +63,44 @@ from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 
 
+class MeasurementModel(Protocol):
+    """A sensor model over one run: what the controller measures at each control sample."""
+
+    def reset(self) -> None:
+        """Start a new run (same seed, same draws)."""
+
+    def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> Measurement:
+        """The measurement at sample time ``t`` [s] of the true inverted-chain state."""
+
+
+class Sensors(abc.ABC):
+    """What a controller measures: the settings of a sensor model (frozen, checked when made).
+
+    A subclass makes, for one run, the model that turns the true state at each control sample
+    into the :class:`~ffadapt.control.Measurement` the controller sees
+    (:meth:`model`: an object with ``reset()`` and ``measure(t, q, v)``). Two ship:
+    :class:`SensorNoise` (the state with white noise, bias walks, quantisation and latency)
+    and :class:`ffadapt.sim.navigation.ServicerSensors` (a servicer's sensors at their own
+    rates, and its navigation filter).
+    """
+
+    @abc.abstractmethod
+    def model(
+        self, robot: FreeFloatingRobot, control_period: float, seed: int = 0
+    ) -> MeasurementModel:
+        """The sensor model of one run at the control period ``control_period`` [s]."""
+
+    @abc.abstractmethod
+    def scaled(self, factor: float) -> Sensors:
+        """The same sensors with every noise level times ``factor``."""
+
+    @abc.abstractmethod
+    def to_dict(self) -> dict[str, float | int | str]:
+        """The settings by name, for run-file metadata (``"model"`` names the model)."""
+
+
 @dataclass(frozen=True)
-class SensorNoise:
+class SensorNoise(Sensors):
     """Noise levels of the measured state (module docstring), all ``>= 0``.
 
     Attributes:
@@ -141,9 +179,13 @@ class SensorNoise:
         }
         return replace(self, **noisy)
 
-    def to_dict(self) -> dict[str, float | int]:
+    def to_dict(self) -> dict[str, float | int | str]:
         """The levels by name, for run-file metadata."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {"model": "white", **{f.name: getattr(self, f.name) for f in fields(self)}}
+
+    def model(self, robot: FreeFloatingRobot, control_period: float, seed: int = 0) -> SensorModel:
+        """The sensor model of one run (:class:`SensorModel`)."""
+        return SensorModel(robot, self, control_period, seed)
 
 
 class SensorModel:
