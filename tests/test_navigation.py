@@ -58,7 +58,7 @@ def test_tracker_has_no_lag_on_a_uniform_motion(paper_chaser, rate, latency) -> 
     for t, q, v in _uniform_translation(paper_chaser, velocity, 8.0):
         m = model.measure(t, q, v)
     R = pin.XYZQUATToSE3(m.q[:7]).rotation
-    # the tracker's double pole at exp(-T_frame / 0.3 s): after 8 s (80 to 240 frames) the
+    # the tracker's double pole at exp(-T_frame / 0.08 s): after 8 s (80 to 240 frames) the
     # start's error has decayed to below 1e-7 of the velocity
     np.testing.assert_allclose(m.q[:3], q[:3], rtol=0, atol=1e-8)
     np.testing.assert_allclose(R @ m.v[:3], velocity, rtol=0, atol=1e-8)

@@ -1,5 +1,5 @@
 """Analysis of runs: the run file (read, validated, written), tracking and estimation metrics,
-excitation and parameter errors, the paper's Figs. 4-6.
+excitation and parameter errors, the paper's Figs. 4-6 (:mod:`ffadapt.analysis.plots`).
 
 Imports only :mod:`ffadapt.sim` (the run-file schema), :mod:`ffadapt.dynamics`,
 :mod:`ffadapt.robot` and the foundation.
@@ -13,7 +13,6 @@ from .excitation import (
     weighted_parameter_error,
 )
 from .metrics import orientation_error_angle, position_error, summarize
-from .plots import figure_names, write_figures
 from .runfile import RUN_FILE_NAME, STOP_REASONS, Run, load_run, save_run
 
 __all__ = [
@@ -21,7 +20,6 @@ __all__ = [
     "STOP_REASONS",
     "Run",
     "excitation_measure",
-    "figure_names",
     "load_run",
     "motion_regressors",
     "orientation_error_angle",
@@ -31,5 +29,4 @@ __all__ = [
     "scaled_parameter_errors",
     "summarize",
     "weighted_parameter_error",
-    "write_figures",
 ]

@@ -116,6 +116,27 @@ class Gains:
             n=n,
         )
 
+    @classmethod
+    def servicer(cls, n: int = 7, K_p: float = 8.0) -> Gains:
+        """The practical gains with the position entries of K_v lowered to ``K_p`` [1/s].
+
+        For a servicer's sensors (:class:`ffadapt.sim.navigation.ServicerSensors`), whose
+        end-effector linear velocity is tracked from 20 Hz vision positions with about 0.1 s
+        of lag: at 20 1/s the position loop's bandwidth is above the velocity measurement's
+        and the loop goes unstable (docs/studies.md measures it); 8 1/s runs the paper's
+        scenario at every noise level of the study. Orientation (20 1/s, from the gyro), Λ,
+        Λ_q and Γ⁻¹ as in :meth:`practical`.
+        """
+        g = cls.practical(n)
+        return cls(
+            K_v=np.array([K_p, K_p, K_p, 20.0, 20.0, 20.0]),
+            Lambda=g.Lambda,
+            Lambda_q=g.Lambda_q,
+            Gamma_inv=g.Gamma_inv,
+            name="servicer",
+            n=n,
+        )
+
     def to_dict(self) -> dict[str, object]:
         """Diagonals (or full matrices when not diagonal) for run-file metadata."""
 
@@ -135,4 +156,4 @@ class Gains:
         }
 
 
-GAIN_SETS = {"paper": Gains.paper, "practical": Gains.practical}
+GAIN_SETS = {"paper": Gains.paper, "practical": Gains.practical, "servicer": Gains.servicer}

@@ -23,7 +23,7 @@ from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..sim.actuators import ActuatorModel
-from ..sim.sensors import SensorNoise
+from ..sim.navigation import ServicerSensors
 from ..sim.trajectory import Excitation
 from ..validation import brief
 from . import paper
@@ -181,16 +181,21 @@ def paper_noisy_scenario(**options: Any) -> Scenario:
     """The paper's claim on a robot's sensing and actuation.
 
     :func:`practical_scenario` sampled at 1 kHz (the printed orientation gain of 3000 1/s cannot
-    be realised at that rate) with the servicer's sensors (:meth:`SensorNoise.servicer`: noise,
-    gyro bias drift, 18-bit encoders, one period of latency), joint torques saturating at the
-    URDF effort limits, and three runs: the paper's adaptive controller, the acceleration-based
-    rival and the non-adaptive baseline.
+    be realised at that rate) with a servicer's sensors
+    (:meth:`~ffadapt.sim.navigation.ServicerSensors.servicer`: 20 Hz vision with 50 ms of
+    latency, a gyro with bias drift, 18-bit encoders, the navigation filter that derives the
+    velocities), the position gain matched to them (:meth:`~ffadapt.control.Gains.servicer`,
+    8 1/s), joint torques saturating at the URDF effort limits, and the runs of
+    :data:`~ffadapt.scenarios.scenario.RUN_LABELS`: the paper's adaptive controller, its
+    rivals and the non-adaptive baseline.
     """
     options.setdefault("mode", "sampled")
     options.setdefault("control_rate", 1000.0)
-    return practical_scenario(**options).replace(
+    sc = practical_scenario(**options)
+    return sc.replace(
         name="paper-noisy",
-        sensors=SensorNoise.servicer(),
+        gains=Gains.servicer(sc.robot.n),
+        sensors=ServicerSensors.servicer(),
         actuators=ActuatorModel(saturate=True),
         runs=RUN_LABELS,
     )

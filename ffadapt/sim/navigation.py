@@ -49,6 +49,10 @@ gyro bias walk         1e-6          a tactical-grade gyro: 1.2 deg/h (1 sigma) 
 joint angle            1e-5 rad,     absolute encoders of 18-20 bits
                        2^18 counts
 joint-rate filter      50 Hz         differenced encoder counts, low-passed
+position tracker       0.08 s        the vision-derived velocity's lag: slower filters
+                                     made the paper's position loop unstable, faster
+                                     ones noisier (docs/studies.md)
+attitude correction    1 s           the gyro carries the attitude between frames
 latency (gyro, joints) 1 period      sampling to use
 =====================  ============  ====================================================
 
@@ -66,7 +70,6 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import pinocchio as pin
-from scipy import signal
 
 from ..control.signals import Measurement
 from ..exceptions import ConfigError
@@ -110,7 +113,7 @@ class ServicerSensors(Sensors):
     encoder_counts: int = 0
     joint_rate_cutoff: float = 50.0
     attitude_time_constant: float = 1.0
-    position_time_constant: float = 0.3
+    position_time_constant: float = 0.08
     latency: int = 1
 
     def __post_init__(self) -> None:
@@ -218,6 +221,9 @@ class ServicerSensorModel:
         theta = math.exp(-frame_period / sensors.position_time_constant)
         # critically damped alpha-beta tracker (both poles at theta)
         self._alpha, self._beta = 1.0 - theta**2, (1.0 - theta) ** 2 / frame_period
+        from scipy import signal  # 1 s to import: only where a servicer's sensors run
+
+        self._signal = signal
         self._sos = signal.butter(
             2, sensors.joint_rate_cutoff, btype="low", fs=1.0 / self.dt, output="sos"
         )
@@ -274,7 +280,7 @@ class ServicerSensorModel:
         # joint rates: the encoder angles differenced and low-passed
         diff = np.zeros(robot.n) if self._phi_prev is None else (phi - self._phi_prev) / dt
         self._phi_prev = phi
-        dphi, self._zi = signal.sosfilt(self._sos, diff[None, :], axis=0, zi=self._zi)
+        dphi, self._zi = self._signal.sosfilt(self._sos, diff[None, :], axis=0, zi=self._zi)
         dphi = dphi[0]
         # end-effector angular velocity (LOCAL) from the base's through the arm's kinematics
         self._q_base[7:] = phi
