@@ -109,7 +109,8 @@ NB_MODULE(_core, m)
   m.doc() = "ffadapt's compiled closed-loop core (C++ on Pinocchio); see cpp/README.md";
   nb::register_exception_translator(&translate);
 
-  nb::class_<Regressor>(m, "Regressor", "The exact regressor (ffadapt.dynamics.regressor.Regressor).")
+  nb::class_<Regressor>(
+    m, "Regressor", "The exact regressor (ffadapt.dynamics.regressor.Regressor).")
     .def(
       "__init__",
       [](
@@ -211,8 +212,9 @@ NB_MODULE(_core, m)
     .def("state_size", &AdaptiveController::stateSize)
     .def(
       "initial_state",
-      [](AdaptiveController & c, const CVec & q, const CVec & v, const CVec & pose,
-         const CVec & twist, const CVec & accel) {
+      [](
+        AdaptiveController & c, const CVec & q, const CVec & v, const CVec & pose,
+        const CVec & twist, const CVec & accel) {
         VectorXd state(c.stateSize());
         c.initialState(q, v, makeReference(pose, twist, accel), state);
         return state;
@@ -220,8 +222,9 @@ NB_MODULE(_core, m)
       "q"_a, "v"_a, "pose"_a, "twist"_a, "accel"_a)
     .def(
       "compute",
-      [](AdaptiveController & c, const CVec & q, const CVec & v, const CVec & pose,
-         const CVec & twist, const CVec & accel, const CVec & state) {
+      [](
+        AdaptiveController & c, const CVec & q, const CVec & v, const CVec & pose,
+        const CVec & twist, const CVec & accel, const CVec & state) {
         ControlOutput out;
         c.compute(q, v, makeReference(pose, twist, accel), state, out);
         return outputDict(out);
@@ -229,8 +232,9 @@ NB_MODULE(_core, m)
       "q"_a, "v"_a, "pose"_a, "twist"_a, "accel"_a, "state"_a)
     .def(
       "time_compute",
-      [](AdaptiveController & c, const CVec & q, const CVec & v, const CVec & pose,
-         const CVec & twist, const CVec & accel, const CVec & state, int calls, int repeat) {
+      [](
+        AdaptiveController & c, const CVec & q, const CVec & v, const CVec & pose,
+        const CVec & twist, const CVec & accel, const CVec & state, int calls, int repeat) {
         const Reference ref = makeReference(pose, twist, accel);
         nb::gil_scoped_release release;
         return c.timeCompute(q, v, ref, state, calls, repeat);
@@ -240,8 +244,9 @@ NB_MODULE(_core, m)
   nb::class_<Plant>(m, "Plant", "The true plant: aba, the Lie group, recorded kinematics.")
     .def(
       "__init__",
-      [](Plant * self, const std::string & xml, const CMat & inertias, const std::string & base_frame,
-         const Eigen::Matrix4d & base_offset) {
+      [](
+        Plant * self, const std::string & xml, const CMat & inertias,
+        const std::string & base_frame, const Eigen::Matrix4d & base_offset) {
         new (self) Plant(buildInvertedModel(xml, inertias), base_frame, base_offset);
       },
       "xml"_a, "inertias"_a, "base_frame"_a, "base_offset"_a)
@@ -284,9 +289,10 @@ NB_MODULE(_core, m)
   nb::class_<InclinedCircle>(m, "InclinedCircle", "The inclined circle (ffadapt.sim.trajectory).")
     .def(
       "__init__",
-      [](InclinedCircle * self, const Eigen::Vector3d & center, const Eigen::Vector3d & u,
-         const Eigen::Vector3d & w, const Eigen::Vector4d & quat, double radius, double period,
-         double ramp, double direction, double start_angle) {
+      [](
+        InclinedCircle * self, const Eigen::Vector3d & center, const Eigen::Vector3d & u,
+        const Eigen::Vector3d & w, const Eigen::Vector4d & quat, double radius, double period,
+        double ramp, double direction, double start_angle) {
         new (self) InclinedCircle{center, u, w, quat, radius, period, ramp, direction, start_angle};
       },
       "center"_a, "u"_a, "w"_a, "quat"_a, "radius"_a, "period"_a, "ramp"_a, "direction"_a,
@@ -303,11 +309,12 @@ NB_MODULE(_core, m)
   nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.scenarios.run.Simulator).")
     .def(
       "__init__",
-      [](Simulator * self, const Plant & plant, const AdaptiveController & controller,
-         const InclinedCircle & trajectory, double dt, const std::string & mode, int substeps,
-         int record_every, bool check_limits, std::optional<MatrixXd> Gamma,
-         std::optional<VectorXd> a_true, const VectorXd & lower, const VectorXd & upper,
-         const std::vector<std::string> & inverted_joint_names) {
+      [](
+        Simulator * self, const Plant & plant, const AdaptiveController & controller,
+        const InclinedCircle & trajectory, double dt, const std::string & mode, int substeps,
+        int record_every, bool check_limits, std::optional<MatrixXd> Gamma,
+        std::optional<VectorXd> a_true, const VectorXd & lower, const VectorXd & upper,
+        const std::vector<std::string> & inverted_joint_names) {
         SimulatorSettings s;
         s.dt = dt;
         if (mode == "continuous")
@@ -315,7 +322,8 @@ NB_MODULE(_core, m)
         else if (mode == "sampled")
           s.mode = Mode::Sampled;
         else
-          throw std::invalid_argument("mode '" + mode + "' is not one of ('continuous', 'sampled')");
+          throw std::invalid_argument(
+            "mode '" + mode + "' is not one of ('continuous', 'sampled')");
         s.substeps = substeps;
         s.record_every = record_every;
         s.check_limits = check_limits;
@@ -330,13 +338,14 @@ NB_MODULE(_core, m)
         s.inverted_joint_names = inverted_joint_names;
         new (self) Simulator(plant, controller, trajectory, s);
       },
-      "plant"_a, "controller"_a, "trajectory"_a, "dt"_a, "mode"_a, "substeps"_a,
-      "record_every"_a, "check_limits"_a, "Gamma"_a.none(), "a_true"_a.none(), "lower"_a,
-      "upper"_a, "inverted_joint_names"_a)
+      "plant"_a, "controller"_a, "trajectory"_a, "dt"_a, "mode"_a, "substeps"_a, "record_every"_a,
+      "check_limits"_a, "Gamma"_a.none(), "a_true"_a.none(), "lower"_a, "upper"_a,
+      "inverted_joint_names"_a)
     .def(
       "run",
-      [](Simulator & sim, const VectorXd & q0, const VectorXd & v0, long steps,
-         std::optional<nb::callable> progress, int poll_every) {
+      [](
+        Simulator & sim, const VectorXd & q0, const VectorXd & v0, long steps,
+        std::optional<nb::callable> progress, int poll_every) {
         // polled with the GIL held: a pending Ctrl-C (or SIGTERM mapped to
         // KeyboardInterrupt) stops the run as interrupted, as in the Python loop
         Poll poll = [&progress](long done) -> bool {
@@ -402,8 +411,9 @@ NB_MODULE(_core, m)
       "q0"_a, "v0"_a, "steps"_a, "progress"_a.none() = nb::none(), "poll_every"_a = 200)
     .def(
       "time_step",
-      [](Simulator & sim, const CVec & q, const CVec & v, const CVec & xc, double t0, int calls,
-         int repeat) {
+      [](
+        Simulator & sim, const CVec & q, const CVec & v, const CVec & xc, double t0, int calls,
+        int repeat) {
         nb::gil_scoped_release release;
         return sim.timeStep(q, v, xc, t0, calls, repeat);
       },

@@ -94,8 +94,9 @@ namespace ffadapt
   , svd_(6, regressor.nv() - 6, Eigen::ComputeThinU | Eigen::ComputeThinV)
   {
     const ControllerSettings & s = settings_;
-    if (s.Lambda_q.rows() != n_ || s.Lambda_q.cols() != n_ || s.Gamma_inv.rows() != p_
-        || s.Gamma_inv.cols() != p_)
+    if (
+      s.Lambda_q.rows() != n_ || s.Lambda_q.cols() != n_ || s.Gamma_inv.rows() != p_
+      || s.Gamma_inv.cols() != p_)
       throw std::invalid_argument(
         "gains: gains are for n=" + std::to_string(s.Lambda_q.rows())
         + ", p=" + std::to_string(s.Gamma_inv.rows()) + "; robot has n=" + std::to_string(n_)
@@ -105,12 +106,14 @@ namespace ffadapt
     checkSize(s.mid.size(), n_, "mid");
     checkSize(s.centering_weight.size(), n_, "centering_weight");
     if (!(std::isfinite(s.dls_damping) && s.dls_damping >= 0.0))
-      throw std::invalid_argument("dls_damping: " + formatG(s.dls_damping, 17) + " must be finite and >= 0");
+      throw std::invalid_argument(
+        "dls_damping: " + formatG(s.dls_damping, 17) + " must be finite and >= 0");
     if (!(std::isfinite(s.nullspace_gain) && s.nullspace_gain >= 0.0))
       throw std::invalid_argument("nullspace_gain: must be finite and >= 0");
     if (!(std::isfinite(s.centering_gain) && s.centering_gain >= 0.0))
       throw std::invalid_argument("centering_gain: must be finite and >= 0");
-    if (!(s.K_v.allFinite() && s.Lambda.allFinite() && s.Lambda_q.allFinite() && s.Gamma_inv.allFinite()))
+    if (!(s.K_v.allFinite() && s.Lambda.allFinite() && s.Lambda_q.allFinite()
+          && s.Gamma_inv.allFinite()))
       throw std::invalid_argument("gains: non-finite entry");
 
     // Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose joints
@@ -154,7 +157,8 @@ namespace ffadapt
   }
 
   void AdaptiveController::outputReference(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
     const Reference & ref)
   {
     checkFinite(ref.pose, "reference.pose");

@@ -57,8 +57,7 @@ namespace ffadapt
     {
       const auto row = inertias.row(j);
       const pinocchio::Symmetric3 I(row(4), row(5), row(6), row(7), row(8), row(9));
-      model.inertias[(size_t)j] =
-        pinocchio::Inertia(row(0), Vector3d(row(1), row(2), row(3)), I);
+      model.inertias[(size_t)j] = pinocchio::Inertia(row(0), Vector3d(row(1), row(2), row(3)), I);
     }
     model.gravity.setZero(); // in orbit
     return model;

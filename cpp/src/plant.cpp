@@ -29,7 +29,8 @@ namespace ffadapt
     }
   } // namespace
 
-  Vector6d worldAligned(const Eigen::Ref<const Vector7d> & pose, const Eigen::Ref<const Vector6d> & twist)
+  Vector6d
+  worldAligned(const Eigen::Ref<const Vector7d> & pose, const Eigen::Ref<const Vector6d> & twist)
   {
     Eigen::Quaterniond quat(pose[6], pose[3], pose[4], pose[5]);
     quat.normalize();
@@ -40,7 +41,9 @@ namespace ffadapt
   }
 
   Plant::Plant(
-    const pinocchio::Model & model, const std::string & base_frame, const Eigen::Matrix4d & base_offset)
+    const pinocchio::Model & model,
+    const std::string & base_frame,
+    const Eigen::Matrix4d & base_offset)
   : model_(model)
   , data_(model)
   , kin_data_(model)
@@ -50,7 +53,8 @@ namespace ffadapt
     base_frame_ = model_.getFrameId(base_frame);
     if (!base_offset.allFinite())
       throw std::invalid_argument("base_offset: non-finite entry");
-    base_offset_ = pinocchio::SE3(base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
+    base_offset_ =
+      pinocchio::SE3(base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
     tau_full_.setZero(model_.nv);
     q_.setZero(model_.nq);
     v_.setZero(model_.nv);
@@ -72,7 +76,8 @@ namespace ffadapt
   }
 
   void Plant::integrate(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & theta,
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & theta,
     Eigen::Ref<VectorXd> q_out) const
   {
     // pinocchio::integrate's arithmetic without its joint visitor: the free flyer on SE(3),
@@ -91,8 +96,10 @@ namespace ffadapt
   }
 
   void Plant::toBase(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-    Eigen::Ref<VectorXd> q_base, Eigen::Ref<VectorXd> v_base)
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    Eigen::Ref<VectorXd> q_base,
+    Eigen::Ref<VectorXd> v_base)
   {
     const int n = model_.nv - 6;
     pinocchio::forwardKinematics(model_, kin_data_, q, v);
@@ -115,7 +122,8 @@ namespace ffadapt
     return H_;
   }
 
-  Vector6d Plant::worldMomentum(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v)
+  Vector6d
+  Plant::worldMomentum(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v)
   {
     pinocchio::computeCentroidalMomentum(model_, data_, q, v); // also the centre of mass
     const pinocchio::Force & h = data_.hg; // about the centre of mass, world-aligned
@@ -126,8 +134,11 @@ namespace ffadapt
   }
 
   double Plant::timeAba(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-    const Eigen::Ref<const VectorXd> & tau_inv, int calls, int repeat)
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    const Eigen::Ref<const VectorXd> & tau_inv,
+    int calls,
+    int repeat)
   {
     checkSize(q.size(), model_.nq, "q");
     checkSize(v.size(), model_.nv, "v");

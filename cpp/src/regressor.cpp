@@ -81,7 +81,8 @@ namespace ffadapt
         v_k_[k] = v_.head<6>();
         continue;
       }
-      pinocchio::getJointJacobian(model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
+      pinocchio::getJointJacobian(
+        model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
       pinocchio::getJointJacobianTimeVariation(
         model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, dJ_[k]);
       v_k_[k].noalias() = J_[k].lazyProduct(v_); // 6 x nv: no GEMV dispatch
@@ -138,7 +139,8 @@ namespace ffadapt
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       // Phi_k M_k a_k, never forming Phi_k M_k
-      const Vector10d pi = bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
+      const Vector10d pi =
+        bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
       const Vector6d f = Phi_[k] * pi;
       if (bodies_[k].joint_id == 1)
         out.head<6>() += f;
@@ -153,9 +155,11 @@ namespace ffadapt
     checkSize(u.size(), nv_, "u");
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector6d Ju = bodies_[k].joint_id == 1 ? Vector6d(u.head<6>()) : Vector6d(J_[k].lazyProduct(u));
+      const Vector6d Ju =
+        bodies_[k].joint_id == 1 ? Vector6d(u.head<6>()) : Vector6d(J_[k].lazyProduct(u));
       const Vector10d PhiT_Ju = Phi_[k].transpose() * Ju;
-      out.segment<10>(10 * Eigen::Index(k)).noalias() = bodies_[k].M.transpose().lazyProduct(PhiT_Ju);
+      out.segment<10>(10 * Eigen::Index(k)).noalias() =
+        bodies_[k].M.transpose().lazyProduct(PhiT_Ju);
     }
   }
 
@@ -166,7 +170,8 @@ namespace ffadapt
     bool mirrored = false;
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector10d pi = bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
+      const Vector10d pi =
+        bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
       const Matrix6d I = spatialInertiaMatrix(pi);
       if (bodies_[k].joint_id == 1)
         out.topLeftCorner<6, 6>() += I; // J = [I 0]
@@ -201,7 +206,10 @@ namespace ffadapt
   }
 
   double Regressor::timeFloor(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v, int calls, int repeat)
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    int calls,
+    int repeat)
   {
     checkSize(q.size(), model_.nq, "q");
     checkSize(v.size(), nv_, "v");
@@ -219,7 +227,8 @@ namespace ffadapt
         for (const UncertainBody & b : bodies_)
           if (b.joint_id != 1)
           {
-            pinocchio::getJointJacobian(model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, J);
+            pinocchio::getJointJacobian(
+              model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, J);
             pinocchio::getJointJacobianTimeVariation(
               model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, dJ);
           }

@@ -32,14 +32,14 @@ namespace ffadapt
   {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     rows = 0;
-    for (auto field : {std::make_pair(&t, 1), std::make_pair(&base_pose, 7),
-                       std::make_pair(&base_twist, 6), std::make_pair(&phi, n),
-                       std::make_pair(&dphi, n), std::make_pair(&tau, n),
-                       std::make_pair(&ee_pose, 7), std::make_pair(&ee_twist, 6),
-                       std::make_pair(&ee_pose_des, 7), std::make_pair(&ee_twist_des, 6),
-                       std::make_pair(&a_hat, p), std::make_pair(&lyapunov, 1),
-                       std::make_pair(&lyapunov_paper, 1), std::make_pair(&clearance, 1),
-                       std::make_pair(&momentum, 6)})
+    for (auto field :
+         {std::make_pair(&t, 1), std::make_pair(&base_pose, 7), std::make_pair(&base_twist, 6),
+          std::make_pair(&phi, n), std::make_pair(&dphi, n), std::make_pair(&tau, n),
+          std::make_pair(&ee_pose, 7), std::make_pair(&ee_twist, 6),
+          std::make_pair(&ee_pose_des, 7), std::make_pair(&ee_twist_des, 6),
+          std::make_pair(&a_hat, p), std::make_pair(&lyapunov, 1),
+          std::make_pair(&lyapunov_paper, 1), std::make_pair(&clearance, 1),
+          std::make_pair(&momentum, 6)})
       field.first->setConstant(capacity, field.second, nan);
   }
 
@@ -90,8 +90,11 @@ namespace ffadapt
   }
 
   void Simulator::control(
-    double t, const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-    const Eigen::Ref<const VectorXd> & xc, ControlOutput & out)
+    double t,
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    const Eigen::Ref<const VectorXd> & xc,
+    ControlOutput & out)
   {
     if (!(q.allFinite() && v.allFinite() && xc.allFinite()))
       throw Stop{"non_finite", "non-finite state at " + at(t)};
@@ -114,7 +117,8 @@ namespace ffadapt
     }
     catch (const std::exception & e)
     {
-      throw Stop{"controller_error", "controller error at " + at(t) + ": RuntimeError: " + e.what()};
+      throw Stop{
+        "controller_error", "controller error at " + at(t) + ": RuntimeError: " + e.what()};
     }
     if (!out.tau.allFinite())
       throw Stop{"non_finite", "controller returned a non-finite torque at " + at(t)};
@@ -167,7 +171,11 @@ namespace ffadapt
   }
 
   void Simulator::record(
-    Recorder & rec, double t, const VectorXd & q, const VectorXd & v, const ControlOutput & out,
+    Recorder & rec,
+    double t,
+    const VectorXd & q,
+    const VectorXd & v,
+    const ControlOutput & out,
     const VectorXd & xc)
   {
     const int k = rec.rows, n = n_, p = controller_.p();
@@ -192,8 +200,8 @@ namespace ffadapt
       const double parameter_term = 0.5 * a_err.dot(settings_.Gamma * a_err);
       const auto H_e = H.topLeftCorner<6, 6>();
       const auto H_em = H.topRightCorner(6, n);
-      const MatrixXd H_star =
-        H.bottomRightCorner(n, n) - H_em.transpose() * Eigen::PartialPivLU<Matrix6d>(H_e).solve(H_em);
+      const MatrixXd H_star = H.bottomRightCorner(n, n)
+                              - H_em.transpose() * Eigen::PartialPivLU<Matrix6d>(H_e).solve(H_em);
       const auto s_q = s_full.tail(n);
       rec.lyapunov(k, 0) = 0.5 * s_full.dot(H * s_full) + parameter_term;
       rec.lyapunov_paper(k, 0) = 0.5 * s_q.dot(H_star * s_q) + parameter_term;
@@ -213,8 +221,8 @@ namespace ffadapt
       const double p = q[7 + i];
       if (p < lo_inv_[i] || p > hi_inv_[i])
         throw Stop{
-          "joint_limit",
-          "joint " + settings_.inverted_joint_names[(size_t)i] + " left its position limits at " + at(t)};
+          "joint_limit", "joint " + settings_.inverted_joint_names[(size_t)i]
+                           + " left its position limits at " + at(t)};
     }
   }
 

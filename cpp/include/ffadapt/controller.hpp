@@ -51,9 +51,9 @@ namespace ffadapt
   /// \brief What the controller returns at one instant.
   struct ControlOutput
   {
-    VectorXd tau;              ///< (n,) joint torques, URDF order and sign [N m]
-    VectorXd tau_inv;          ///< (n,) the same on the inverted chain (reversed, opposite sign)
-    VectorXd state_derivative; ///< rate of [a_hat; phidot_r] (exact) or [a_hat] (printed)
+    VectorXd tau;                ///< (n,) joint torques, URDF order and sign [N m]
+    VectorXd tau_inv;            ///< (n,) the same on the inverted chain (reversed, opposite sign)
+    VectorXd state_derivative;   ///< rate of [a_hat; phidot_r] (exact) or [a_hat] (printed)
     VectorXd reference_velocity; ///< (nv,) v_r = [eta; phidot_r], LOCAL
   };
 
@@ -127,7 +127,8 @@ namespace ffadapt
     ///        eta_L = R^T eta_w, etadot_L = R^T etadot_w - omega_L x eta_L (blockwise), and
     ///        the Cartesian term R^T Λ s_w (s_w = twist_d + K_v x_tilde - xdot_w).
     void outputReference(
-      const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
       const Reference & ref);
 
     /// \brief The joint-centring rate phidot_c = -K_c W (φ' - φ'_mid) [rad/s].

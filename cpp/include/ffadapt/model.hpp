@@ -19,7 +19,8 @@ namespace ffadapt
   /// known-link model of the regressor and the true plant alike, bit for bit as Python's
   /// Pinocchio models hold them.
   ///
-  /// \param[in] xml URDF XML of the inverted chain (ffadapt.robot.urdf.to_xml(robot.inverted_urdf)).
+  /// \param[in] xml URDF XML of the inverted chain
+  /// (ffadapt.robot.urdf.to_xml(robot.inverted_urdf)).
   /// \param[in] inertias (njoints, 10): per joint, mass, lever (3), rotational inertia about the
   ///            centre of mass (xx, xy, yy, xz, yz, zz); row 0 (the universe) is not used.
   ///

@@ -23,7 +23,10 @@ namespace ffadapt
     /// \param[in] base_frame name of the base link's frame in the model.
     /// \param[in] base_offset pose of the base link's original frame in its inverted-chain
     ///            frame (FreeFloatingRobot.link_offsets[base_link]), 4x4 homogeneous.
-    Plant(const pinocchio::Model & model, const std::string & base_frame, const Eigen::Matrix4d & base_offset);
+    Plant(
+      const pinocchio::Model & model,
+      const std::string & base_frame,
+      const Eigen::Matrix4d & base_offset);
 
     const pinocchio::Model & model() const
     {
@@ -39,7 +42,8 @@ namespace ffadapt
 
     /// \brief q ⊕ θ (pinocchio::integrate).
     void integrate(
-      const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & theta,
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & theta,
       Eigen::Ref<VectorXd> q_out) const;
 
     /// \brief The root part of the pull-back of a velocity at q ⊕ θ to the tangent space at q:
@@ -49,19 +53,25 @@ namespace ffadapt
     /// \brief The base-rooted state of an inverted-chain state (FreeFloatingRobot.to_base):
     ///        base pose (x y z qx qy qz qw), base twist (LOCAL), φ, φ̇ in URDF order and sign.
     void toBase(
-      const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-      Eigen::Ref<VectorXd> q_base, Eigen::Ref<VectorXd> v_base);
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      Eigen::Ref<VectorXd> q_base,
+      Eigen::Ref<VectorXd> v_base);
 
     /// \brief The true inertia H(q), symmetric.
     const MatrixXd & inertia(const Eigen::Ref<const VectorXd> & q);
 
     /// \brief World linear momentum and angular momentum about the world origin.
-    Vector6d worldMomentum(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v);
+    Vector6d
+    worldMomentum(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v);
 
     /// \brief Median time [s] of one aba at (q, v, tau_inv), repeat samples of calls calls.
     double timeAba(
-      const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-      const Eigen::Ref<const VectorXd> & tau_inv, int calls, int repeat);
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      const Eigen::Ref<const VectorXd> & tau_inv,
+      int calls,
+      int repeat);
 
   private:
     pinocchio::Model model_;
@@ -74,7 +84,8 @@ namespace ffadapt
 
   /// \brief A LOCAL twist of a frame at pose (x y z qx qy qz qw), world-aligned: both
   ///        3-vectors rotated by the frame's orientation.
-  Vector6d worldAligned(const Eigen::Ref<const Vector7d> & pose, const Eigen::Ref<const Vector6d> & twist);
+  Vector6d
+  worldAligned(const Eigen::Ref<const Vector7d> & pose, const Eigen::Ref<const Vector6d> & twist);
 
 } // namespace ffadapt
 

@@ -33,8 +33,9 @@ namespace ffadapt
   /// linear in its parameters: the bracket is Phi_k pi_k with
   /// Phi_k = bodyRegressor(0, alpha_k + 1/2 v_k x w_k)
   ///       + 1/4 [bodyRegressor(v_k + w_k, 0) - bodyRegressor(v_k - w_k, 0)]  (polarisation),
-  /// and pi_k = M_k a_k (Phi_k M_k is never formed: Phi_k (M_k a_k), M_k^T (Phi_k^T J_k u)). The known links go through crba and computeCoriolisMatrix on the
-  /// model in which the uncertain links are massless.
+  /// and pi_k = M_k a_k (Phi_k M_k is never formed: Phi_k (M_k a_k), M_k^T (Phi_k^T J_k u)). The
+  /// known links go through crba and computeCoriolisMatrix on the model in which the uncertain
+  /// links are massless.
   ///
   /// Use as the Python class: update(q, v), then setReferenceVelocity(v_r),
   /// setReferenceAcceleration(a_r), then effort(a) and regressorTranspose(u) (never forming
@@ -114,7 +115,7 @@ namespace ffadapt
     std::vector<UncertainBody> bodies_;
     int nv_;
 
-    MatrixXd H_known_; // C_known() is data_.C, left by computeCoriolisMatrix
+    MatrixXd H_known_;              // C_known() is data_.C, left by computeCoriolisMatrix
     std::vector<Matrix6Xd> J_, dJ_; // LOCAL joint Jacobian and its time variation per body
     std::vector<Vector6d> v_k_, w_k_, alpha_k_;
     std::vector<Matrix6x10d> Phi_;      // Phi_k at the last a_r (in pi_k; M_k applied apart)

@@ -29,15 +29,15 @@ namespace ffadapt
   /// \brief Settings of a run, validated on the Python side (check_settings) before entry.
   struct SimulatorSettings
   {
-    double dt = 1e-3;          ///< integration step [s]
+    double dt = 1e-3; ///< integration step [s]
     Mode mode = Mode::Continuous;
-    int substeps = 1;          ///< integration steps per control period (sampled mode)
-    int record_every = 1;      ///< control steps per recorded row
-    bool check_limits = true;  ///< stop when a joint leaves its position limits
-    bool lyapunov = false;     ///< record the Lyapunov functions (needs Gamma and a_true)
-    MatrixXd Gamma;            ///< (p, p) Γ = (Γ⁻¹)⁻¹
-    VectorXd a_true;           ///< (p,) true parameters (only for the Lyapunov functions)
-    VectorXd lower, upper;     ///< (n,) position limits, URDF order and sign
+    int substeps = 1;         ///< integration steps per control period (sampled mode)
+    int record_every = 1;     ///< control steps per recorded row
+    bool check_limits = true; ///< stop when a joint leaves its position limits
+    bool lyapunov = false;    ///< record the Lyapunov functions (needs Gamma and a_true)
+    MatrixXd Gamma;           ///< (p, p) Γ = (Γ⁻¹)⁻¹
+    VectorXd a_true;          ///< (p,) true parameters (only for the Lyapunov functions)
+    VectorXd lower, upper;    ///< (n,) position limits, URDF order and sign
     std::vector<std::string> inverted_joint_names; ///< for the joint-limit message
   };
 
@@ -115,16 +115,29 @@ namespace ffadapt
     /// The controller's output at (t, q, v, x_c); throws a stop on a non-finite state, a
     /// controller error or a non-finite torque.
     void control(
-      double t, const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-      const Eigen::Ref<const VectorXd> & xc, ControlOutput & out);
+      double t,
+      const Eigen::Ref<const VectorXd> & q,
+      const Eigen::Ref<const VectorXd> & v,
+      const Eigen::Ref<const VectorXd> & xc,
+      ControlOutput & out);
 
     /// One RK4 step of (q, v[, x_c]) in place; ``held`` the output at (t, q, v, x_c) (the
     /// held torque in sampled mode, the first stage in continuous mode).
-    void rk4Step(double t, double t_end, VectorXd & q, VectorXd & v, VectorXd & xc, const ControlOutput & held);
+    void rk4Step(
+      double t,
+      double t_end,
+      VectorXd & q,
+      VectorXd & v,
+      VectorXd & xc,
+      const ControlOutput & held);
 
     void record(
-      Recorder & rec, double t, const VectorXd & q, const VectorXd & v,
-      const ControlOutput & out, const VectorXd & xc);
+      Recorder & rec,
+      double t,
+      const VectorXd & q,
+      const VectorXd & v,
+      const ControlOutput & out,
+      const VectorXd & xc);
 
     /// Stop if the state after a step is not finite or beyond a limit.
     void check(double t, const VectorXd & q, const VectorXd & v, const VectorXd & xc) const;
