@@ -1,6 +1,6 @@
 //
 // ffadapt compiled core: the paper's acceleration-free adaptive controller, eqs. (9)-(14)
-// (ffadapt/controllers/adaptive.py, same names, same two readings).
+// (ffadapt/control/adaptive.py, same names, same two readings).
 //
 
 #ifndef FFADAPT_CONTROLLER_HPP
@@ -9,20 +9,12 @@
 #include "ffadapt/dls.hpp"
 #include "ffadapt/fwd.hpp"
 #include "ffadapt/regressor.hpp"
+#include "ffadapt/signals.hpp"
 
 #include <Eigen/SVD>
 
 namespace ffadapt
 {
-  /// \brief Desired end-effector motion at one instant (world frame): pose x y z qx qy qz qw,
-  ///        twist (linear velocity of the origin, angular velocity) and its derivative.
-  struct Reference
-  {
-    Vector7d pose;
-    Vector6d twist;
-    Vector6d accel;
-  };
-
   /// \brief (11) as the exact-passivity reading (phidot_r a controller state) or as printed.
   enum class Reading
   {
@@ -46,15 +38,6 @@ namespace ffadapt
     /// (n,) joint-range middle and weight 1/half-range² of the centring rate, inverted chain's
     /// coordinates (φ' = -reversed(φ)); weight 0 for an unlimited joint
     VectorXd mid, centering_weight;
-  };
-
-  /// \brief What the controller returns at one instant.
-  struct ControlOutput
-  {
-    VectorXd tau;                ///< (n,) joint torques, URDF order and sign [N m]
-    VectorXd tau_inv;            ///< (n,) the same on the inverted chain (reversed, opposite sign)
-    VectorXd state_derivative;   ///< rate of [a_hat; phidot_r] (exact) or [a_hat] (printed)
-    VectorXd reference_velocity; ///< (nv,) v_r = [eta; phidot_r], LOCAL
   };
 
   ///

@@ -1,12 +1,12 @@
 //
-// ffadapt compiled core: the paper's inclined circle (ffadapt/trajectory.py, InclinedCircle).
+// ffadapt compiled core: the paper's inclined circle (ffadapt/sim/trajectory.py, InclinedCircle).
 //
 
 #ifndef FFADAPT_TRAJECTORY_HPP
 #define FFADAPT_TRAJECTORY_HPP
 
-#include "ffadapt/controller.hpp"
 #include "ffadapt/fwd.hpp"
+#include "ffadapt/signals.hpp"
 
 namespace ffadapt
 {
