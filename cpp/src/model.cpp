@@ -6,28 +6,8 @@
 
 #include <pinocchio/parsers/urdf.hpp>
 
-#include <cstdio>
-#include <sstream>
-
 namespace ffadapt
 {
-  std::string formatG(double x, int digits)
-  {
-    char buf[64];
-    std::snprintf(buf, sizeof(buf), "%.*g", digits, x);
-    return buf;
-  }
-
-  void checkSize(Eigen::Index size, Eigen::Index expected, const char * name)
-  {
-    if (size != expected)
-    {
-      std::ostringstream msg;
-      msg << name << ": shape (" << size << ",) but expected (" << expected << ",)";
-      throw std::invalid_argument(msg.str());
-    }
-  }
-
   pinocchio::Model
   buildInvertedModel(const std::string & xml, const Eigen::Ref<const RowMatrixXd> & inertias)
   {

@@ -1,9 +1,9 @@
 //
 // ffadapt compiled core: common types and errors.
 //
-// The core mirrors the Python reference of the package (ffadapt/*.py) name for name; it
-// knows nothing of Python. Sizes: n arm joints, nv = 6 + n, nq = 7 + n, p = 10 x (number of
-// uncertain bodies).
+// The core mirrors the package's Python reference (the modules cpp/README.md names beside
+// each header) name for name; it knows nothing of Python. Sizes: n arm joints, nv = 6 + n, nq = 7 +
+// n, p = 10 x (number of uncertain bodies).
 //
 
 #ifndef FFADAPT_FWD_HPP
@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -46,11 +47,22 @@ namespace ffadapt
   };
 
   /// \brief ``x`` formatted as printf's %.*g, which is Python's format(x, ".6g") for digits 6.
-  std::string formatG(double x, int digits = 6);
+  inline std::string formatG(double x, int digits = 6)
+  {
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.*g", digits, x);
+    return buf;
+  }
 
   /// \brief Throw std::invalid_argument("name: shape (size,) but expected (expected,)") unless
   ///        size == expected.
-  void checkSize(Eigen::Index size, Eigen::Index expected, const char * name);
+  inline void checkSize(Eigen::Index size, Eigen::Index expected, const char * name)
+  {
+    if (size != expected)
+      throw std::invalid_argument(
+        std::string(name) + ": shape (" + std::to_string(size) + ",) but expected ("
+        + std::to_string(expected) + ",)");
+  }
 
 } // namespace ffadapt
 
