@@ -180,7 +180,7 @@ NB_MODULE(_core, m)
       "Median time [s] of crba, computeCoriolisMatrix and the uncertain bodies' Jacobians.");
 
   nb::class_<AdaptiveController>(
-    m, "AdaptiveController", "Eqs. (9)-(14) (ffadapt.control.AdaptiveController).")
+    m, "AdaptiveController", "Eqs. (9)-(14) (ffadapt.control.adaptive.AdaptiveController).")
     .def(
       "__init__",
       [](
@@ -286,7 +286,8 @@ NB_MODULE(_core, m)
       },
       "q"_a, "v"_a, "tau_inv"_a, "calls"_a, "repeat"_a = 1);
 
-  nb::class_<InclinedCircle>(m, "InclinedCircle", "The inclined circle (ffadapt.sim.trajectory).")
+  nb::class_<InclinedCircle>(
+    m, "InclinedCircle", "The inclined circle (ffadapt.sim.trajectory.InclinedCircle).")
     .def(
       "__init__",
       [](
@@ -306,7 +307,7 @@ NB_MODULE(_core, m)
       },
       "t"_a);
 
-  nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.scenarios.run.Simulator).")
+  nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.sim.loop.Simulator).")
     .def(
       "__init__",
       [](

@@ -4,15 +4,12 @@
 //
 
 #include "ffadapt/controller.hpp"
+#include "ffadapt/timing.hpp"
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 
-#include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <limits>
-#include <vector>
 
 namespace ffadapt
 {
@@ -24,8 +21,8 @@ namespace ffadapt
       return a.cross(b);
     }
 
-    /// Python's _check_quat: |q| = 1 within tol, else StateError "name: quaternion has norm
-    /// ..., expected 1 (tolerance 1e-06)".
+    /// ffadapt.validation.check_unit_quaternion: |q| = 1 within 1e-6, else StateError "name:
+    /// quaternion has norm ..., expected 1 (tolerance 1e-06)".
     void checkQuaternion(double x, double y, double z, double w, const char * name)
     {
       const double nq = std::sqrt(x * x + y * y + z * z + w * w);
@@ -59,7 +56,8 @@ namespace ffadapt
           + std::to_string(expected) + ",)");
     }
 
-    /// The orientation error of §III-A and its exact time derivative (ffadapt/orientation.py):
+    /// The orientation error of §III-A and its exact time derivative
+    /// (ffadapt/dynamics/orientation.py):
     /// e_o = xi eps_d - xi_d eps - eps_d x eps, world-frame angular velocities, quaternions
     /// (x, y, z, w) with xi = w the scalar part.
     void errorAndRate(
@@ -349,18 +347,8 @@ namespace ffadapt
     int repeat)
   {
     ControlOutput out;
-    compute(q, v, ref, state, out);
-    std::vector<double> samples;
-    for (int r = 0; r < std::max(1, repeat); ++r)
-    {
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int c = 0; c < std::max(1, calls); ++c)
-        compute(q, v, ref, state, out);
-      const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
-      samples.push_back(dt.count() / std::max(1, calls));
-    }
-    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
-    return samples[samples.size() / 2];
+    compute(q, v, ref, state, out); // the warm-up, and the outputs sized
+    return medianTime([&]() { compute(q, v, ref, state, out); }, calls, repeat);
   }
 
 } // namespace ffadapt

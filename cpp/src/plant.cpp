@@ -3,6 +3,7 @@
 //
 
 #include "ffadapt/plant.hpp"
+#include "ffadapt/timing.hpp"
 
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/centroidal.hpp>
@@ -10,10 +11,6 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
-
-#include <algorithm>
-#include <chrono>
-#include <vector>
 
 namespace ffadapt
 {
@@ -147,17 +144,7 @@ namespace ffadapt
     const VectorXd qv = q, vv = v; // as aba() calls it
     VectorXd tau = VectorXd::Zero(model_.nv);
     tau.tail(model_.nv - 6) = tau_inv;
-    std::vector<double> samples;
-    for (int r = 0; r < std::max(1, repeat); ++r)
-    {
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int c = 0; c < std::max(1, calls); ++c)
-        pinocchio::aba(model_, data, qv, vv, tau);
-      const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
-      samples.push_back(dt.count() / std::max(1, calls));
-    }
-    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
-    return samples[samples.size() / 2];
+    return medianTime([&]() { pinocchio::aba(model_, data, qv, vv, tau); }, calls, repeat);
   }
 
 } // namespace ffadapt

@@ -3,14 +3,12 @@
 //
 
 #include "ffadapt/regressor.hpp"
+#include "ffadapt/timing.hpp"
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
-
-#include <algorithm>
-#include <chrono>
 
 namespace ffadapt
 {
@@ -216,12 +214,8 @@ namespace ffadapt
     pinocchio::Data data(model_);
     const VectorXd qv = q, vv = v; // as update() calls them
     Matrix6Xd J = Matrix6Xd::Zero(6, nv_), dJ = Matrix6Xd::Zero(6, nv_);
-    std::vector<double> samples;
-    for (int r = 0; r < std::max(1, repeat); ++r)
-    {
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int c = 0; c < std::max(1, calls); ++c)
-      {
+    return medianTime(
+      [&]() {
         pinocchio::crba(model_, data, qv);
         pinocchio::computeCoriolisMatrix(model_, data, qv, vv);
         for (const UncertainBody & b : bodies_)
@@ -232,12 +226,8 @@ namespace ffadapt
             pinocchio::getJointJacobianTimeVariation(
               model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, dJ);
           }
-      }
-      const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
-      samples.push_back(dt.count() / std::max(1, calls));
-    }
-    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
-    return samples[samples.size() / 2];
+      },
+      calls, repeat);
   }
 
 } // namespace ffadapt

@@ -4,6 +4,7 @@
 //
 
 #include "ffadapt/simulator.hpp"
+#include "ffadapt/timing.hpp"
 
 #include <Eigen/LU>
 
@@ -16,7 +17,7 @@ namespace ffadapt
 {
   namespace
   {
-    /// Ends a run early with a message and its category (Python: _Stop).
+    /// Ends a run early with a message and its category (ffadapt/sim/loop.py: _Stop).
     struct Stop
     {
       std::string reason, message;
@@ -308,7 +309,6 @@ namespace ffadapt
     VectorXd qw(q), vw(v), xw(xc);
     ControlOutput out;
     long k = 0;
-    std::vector<double> samples;
     const double dt = settings_.dt;
     auto one = [&]() {
       const double t = t0 + double(k) * dt;
@@ -321,22 +321,13 @@ namespace ffadapt
     };
     try
     {
-      one();
-      for (int r = 0; r < std::max(1, repeat); ++r)
-      {
-        const auto start = std::chrono::steady_clock::now();
-        for (int c = 0; c < std::max(1, calls); ++c)
-          one();
-        const std::chrono::duration<double> d = std::chrono::steady_clock::now() - start;
-        samples.push_back(d.count() / std::max(1, calls));
-      }
+      one(); // the warm-up, and the outputs sized
+      return medianTime(one, calls, repeat);
     }
     catch (const Stop & e)
     {
       throw std::runtime_error("timing stopped: " + e.message);
     }
-    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
-    return samples[samples.size() / 2];
   }
 
 } // namespace ffadapt

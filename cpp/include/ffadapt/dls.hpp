@@ -1,5 +1,6 @@
 //
-// ffadapt compiled core: the damped least-squares inverse of H_em (adaptive.py, _dls_solve).
+// ffadapt compiled core: the damped least-squares inverse of H_em
+// (ffadapt/control/adaptive.py, AdaptiveController._dls_solve).
 //
 
 #ifndef FFADAPT_DLS_HPP

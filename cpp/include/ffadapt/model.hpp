@@ -12,8 +12,9 @@
 namespace ffadapt
 {
   /// \brief The inverted chain (free-flyer root at the end-effector body) parsed from the
-  ///        re-rooted URDF XML that the Python side writes (ffadapt.robot.model: one re-rooting
-  ///        implementation), in orbit (zero gravity), with the given body inertias.
+  ///        re-rooted URDF XML that the Python side writes (one re-rooting implementation:
+  ///        ffadapt/robot/reroot.py; ffadapt/robot/model.py builds Python's models from the
+  ///        same XML), in orbit (zero gravity), with the given body inertias.
   ///
   /// The inertias are given, not re-derived from the XML, so that one XML serves the
   /// known-link model of the regressor and the true plant alike, bit for bit as Python's

@@ -1,6 +1,7 @@
 //
 // ffadapt compiled core: the true plant (forward dynamics), its Lie group, and the recorded
-// kinematic quantities (ffadapt/simulation.py, ffadapt/model.py to_base).
+// kinematic quantities (ffadapt/sim/loop.py's plant, ffadapt/robot/model.py
+// FreeFloatingRobot.to_base, ffadapt/sim/recording.py world_aligned and world_momentum).
 //
 
 #ifndef FFADAPT_PLANT_HPP

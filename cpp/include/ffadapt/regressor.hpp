@@ -1,5 +1,6 @@
 //
-// ffadapt compiled core: the exact regressor of the inverted chain (ffadapt/regressor.py).
+// ffadapt compiled core: the exact regressor of the inverted chain
+// (ffadapt/dynamics/regressor.py).
 //
 
 #ifndef FFADAPT_REGRESSOR_HPP

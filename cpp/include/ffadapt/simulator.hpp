@@ -1,7 +1,6 @@
 //
 // ffadapt compiled core: fixed-step closed loop of the plant and the adaptive controller,
-// Munthe-Kaas RK4, continuous and sampled modes, with the run file's recorder
-// (ffadapt/simulation.py, Simulator).
+// Munthe-Kaas RK4, continuous and sampled modes, the stops (ffadapt/sim/loop.py, Simulator).
 //
 
 #ifndef FFADAPT_SIMULATOR_HPP
@@ -26,7 +25,8 @@ namespace ffadapt
     Sampled
   };
 
-  /// \brief Settings of a run, validated on the Python side (check_settings) before entry.
+  /// \brief Settings of a run, checked on the Python side (ffadapt/sim/settings.py,
+  ///        RunSettings) before entry.
   struct SimulatorSettings
   {
     double dt = 1e-3; ///< integration step [s]
@@ -84,7 +84,7 @@ namespace ffadapt
       const SimulatorSettings & settings);
 
     /// \brief Simulate from the inverted-chain state (q0, v0) for ``steps`` integration steps
-    ///        (round(duration / dt) on the Python side).
+    ///        (RunSettings.steps on the Python side).
     RunResult run(
       const Eigen::Ref<const VectorXd> & q0,
       const Eigen::Ref<const VectorXd> & v0,
