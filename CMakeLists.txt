@@ -39,6 +39,7 @@ nanobind_add_module(_core NOMINSIZE NOSTRIP
   cpp/src/dls.cpp
   cpp/src/trajectory.cpp
   cpp/src/plant.cpp
+  cpp/src/recorder.cpp
   cpp/src/simulator.cpp)
 target_include_directories(_core PRIVATE cpp/include)
 target_link_libraries(_core PRIVATE pinocchio::pinocchio)
@@ -48,3 +49,4 @@ set_target_properties(_core PROPERTIES
   INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib"
   BUILD_WITH_INSTALL_RPATH OFF)
 install(TARGETS _core LIBRARY DESTINATION ffadapt)
+

@@ -14,6 +14,7 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/stl/function.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
@@ -92,6 +93,8 @@ namespace ffadapt
       return d;
     }
 
+    // the Python side's names of the two enumerations (AdaptiveController.reading,
+    // RunSettings.mode)
     Reading parseReading(const std::string & reading)
     {
       if (reading == "exact")
@@ -99,6 +102,47 @@ namespace ffadapt
       if (reading == "printed")
         return Reading::Printed;
       throw std::invalid_argument("reading: '" + reading + "' is not one of ('exact', 'printed')");
+    }
+
+    std::string readingName(Reading reading)
+    {
+      return reading == Reading::Exact ? "exact" : "printed";
+    }
+
+    Mode parseMode(const std::string & mode)
+    {
+      if (mode == "continuous")
+        return Mode::Continuous;
+      if (mode == "sampled")
+        return Mode::Sampled;
+      throw std::invalid_argument("mode '" + mode + "' is not one of ('continuous', 'sampled')");
+    }
+
+    std::string modeName(Mode mode)
+    {
+      return mode == Mode::Continuous ? "continuous" : "sampled";
+    }
+
+    /// A run as Python sees it: the rows by run-file key, and why the run stopped early.
+    struct RunOutput
+    {
+      nb::dict arrays;
+      bool complete;
+      std::string message, stop_reason;
+      long steps;
+      double wall_time;
+    };
+
+    /// The filled rows of each column: (rows,) for a number a row, (rows, width) otherwise.
+    nb::dict recordedArrays(const Recorder & rec)
+    {
+      const Eigen::Index k = rec.rows();
+      nb::dict arrays;
+      for (const Recorder::Column & c : rec.columns())
+        arrays[c.name.c_str()] = c.scalar
+                                   ? nb::cast(VectorXd(c.data.col(0).head(k)), nb::rv_policy::move)
+                                   : nb::cast(RowMatrixXd(c.data.topRows(k)), nb::rv_policy::move);
+      return arrays;
     }
   } // namespace
 } // namespace ffadapt
@@ -179,36 +223,34 @@ NB_MODULE(_core, m)
       "q"_a, "v"_a, "calls"_a, "repeat"_a = 1,
       "Median time [s] of crba, computeCoriolisMatrix and the uncertain bodies' Jacobians.");
 
+  nb::class_<ControllerSettings>(
+    m, "ControllerSettings",
+    "Gains and options of the compiled controller, named as ffadapt.control.adaptive."
+    "AdaptiveController holds them (the values checked there, the sizes by the controller).")
+    .def(nb::init<>())
+    .def_rw("K_v", &ControllerSettings::K_v, "(6, 6) output error gain of (9) [1/s].")
+    .def_rw("Lambda", &ControllerSettings::Lambda, "(6, 6) Cartesian gain of (11).")
+    .def_rw("Lambda_q", &ControllerSettings::Lambda_q, "(n, n) joint gain of (12), URDF order.")
+    .def_rw("Gamma_inv", &ControllerSettings::Gamma_inv, "(p, p) adaptation gain of (13).")
+    .def_rw("a_hat0", &ControllerSettings::a_hat0, "(p,) initial estimate.")
+    .def_rw("adapt", &ControllerSettings::adapt, "Integrate (13); False freezes a_hat.")
+    .def_prop_rw(
+      "reading", [](const ControllerSettings & s) { return readingName(s.reading); },
+      [](ControllerSettings & s, const std::string & r) { s.reading = parseReading(r); },
+      "'exact' or 'printed': the reading of (11).")
+    .def_rw("dls_damping", &ControllerSettings::dls_damping, "λ of the DLS inverse [kg m].")
+    .def_rw("nullspace_gain", &ControllerSettings::nullspace_gain, "K_n [1/s].")
+    .def_rw("centering_gain", &ControllerSettings::centering_gain, "K_c [rad^2/s].")
+    .def_rw(
+      "centering_mid", &ControllerSettings::centering_mid,
+      "(n,) joint-range middle [rad], inverted chain's coordinates.")
+    .def_rw(
+      "centering_weight", &ControllerSettings::centering_weight,
+      "(n,) 1 / half-range^2 [1/rad^2], inverted chain's order.");
+
   nb::class_<AdaptiveController>(
     m, "AdaptiveController", "Eqs. (9)-(14) (ffadapt.control.adaptive.AdaptiveController).")
-    .def(
-      "__init__",
-      [](
-        AdaptiveController * self, const Regressor & regressor, const MatrixXd & K_v,
-        const MatrixXd & Lambda, const MatrixXd & Lambda_q, const MatrixXd & Gamma_inv,
-        const VectorXd & a_hat0, bool adapt, const std::string & reading, double dls_damping,
-        double nullspace_gain, double centering_gain, const VectorXd & mid,
-        const VectorXd & centering_weight) {
-        if (K_v.rows() != 6 || K_v.cols() != 6 || Lambda.rows() != 6 || Lambda.cols() != 6)
-          throw std::invalid_argument("gains: K_v and Lambda must be 6x6");
-        ControllerSettings s;
-        s.K_v = K_v;
-        s.Lambda = Lambda;
-        s.Lambda_q = Lambda_q;
-        s.Gamma_inv = Gamma_inv;
-        s.a_hat0 = a_hat0;
-        s.adapt = adapt;
-        s.reading = parseReading(reading);
-        s.dls_damping = dls_damping;
-        s.nullspace_gain = nullspace_gain;
-        s.centering_gain = centering_gain;
-        s.mid = mid;
-        s.centering_weight = centering_weight;
-        new (self) AdaptiveController(regressor, s);
-      },
-      "regressor"_a, "K_v"_a, "Lambda"_a, "Lambda_q"_a, "Gamma_inv"_a, "a_hat0"_a, "adapt"_a,
-      "reading"_a, "dls_damping"_a, "nullspace_gain"_a, "centering_gain"_a, "mid"_a,
-      "centering_weight"_a)
+    .def(nb::init<const Regressor &, const ControllerSettings &>(), "regressor"_a, "settings"_a)
     .def("state_size", &AdaptiveController::stateSize)
     .def(
       "initial_state",
@@ -286,18 +328,23 @@ NB_MODULE(_core, m)
       },
       "q"_a, "v"_a, "tau_inv"_a, "calls"_a, "repeat"_a = 1);
 
+  nb::class_<CircleSettings>(
+    m, "CircleSettings",
+    "The circle as ffadapt.sim.trajectory.InclinedCircle computed it, by its attribute names.")
+    .def(nb::init<>())
+    .def_rw("center", &CircleSettings::center, "(3,) centre [m], world frame.")
+    .def_rw("u", &CircleSettings::u, "(3,) first vector of the plane.")
+    .def_rw("w", &CircleSettings::w, "(3,) second vector of the plane.")
+    .def_rw("quat", &CircleSettings::quat, "(4,) constant orientation (x, y, z, w).")
+    .def_rw("radius", &CircleSettings::radius, "[m].")
+    .def_rw("period", &CircleSettings::period, "One revolution at full rate [s].")
+    .def_rw("ramp", &CircleSettings::ramp, "Ramp-up of the rate [s].")
+    .def_rw("direction", &CircleSettings::direction, "+1 or -1.")
+    .def_rw("start_angle", &CircleSettings::start_angle, "θ0 [rad].");
+
   nb::class_<InclinedCircle>(
     m, "InclinedCircle", "The inclined circle (ffadapt.sim.trajectory.InclinedCircle).")
-    .def(
-      "__init__",
-      [](
-        InclinedCircle * self, const Eigen::Vector3d & center, const Eigen::Vector3d & u,
-        const Eigen::Vector3d & w, const Eigen::Vector4d & quat, double radius, double period,
-        double ramp, double direction, double start_angle) {
-        new (self) InclinedCircle{center, u, w, quat, radius, period, ramp, direction, start_angle};
-      },
-      "center"_a, "u"_a, "w"_a, "quat"_a, "radius"_a, "period"_a, "ramp"_a, "direction"_a,
-      "start_angle"_a)
+    .def(nb::init<const CircleSettings &>(), "settings"_a)
     .def(
       "__call__",
       [](const InclinedCircle & c, double t) {
@@ -307,41 +354,43 @@ NB_MODULE(_core, m)
       },
       "t"_a);
 
+  nb::class_<SimulatorSettings>(
+    m, "SimulatorSettings",
+    "A run's settings by the names of ffadapt.sim.settings.RunSettings (which checks them), "
+    "the robot's limits, and Gamma and a_true for the Lyapunov functions (both or neither).")
+    .def(nb::init<>())
+    .def_rw("dt", &SimulatorSettings::dt, "Integration step [s].")
+    .def_prop_rw(
+      "mode", [](const SimulatorSettings & s) { return modeName(s.mode); },
+      [](SimulatorSettings & s, const std::string & mode) { s.mode = parseMode(mode); },
+      "'continuous' or 'sampled'.")
+    .def_rw("substeps", &SimulatorSettings::substeps, "Integration steps per control period.")
+    .def_rw("record_every", &SimulatorSettings::record_every, "Control periods per row.")
+    .def_rw("check_limits", &SimulatorSettings::check_limits, "Stop at a joint limit.")
+    .def_rw("Gamma", &SimulatorSettings::Gamma, "(p, p) Γ, or empty.")
+    .def_rw("a_true", &SimulatorSettings::a_true, "(p,) true parameters, or empty.")
+    .def_rw("lower", &SimulatorSettings::lower, "(n,) lower position limits, URDF order [rad].")
+    .def_rw("upper", &SimulatorSettings::upper, "(n,) upper position limits, URDF order [rad].")
+    .def_rw(
+      "inverted_joint_names", &SimulatorSettings::inverted_joint_names,
+      "(n,) joint names, inverted chain's order.");
+
+  nb::class_<RunOutput>(m, "RunResult", "A compiled run: its rows and how it ended.")
+    .def_ro("arrays", &RunOutput::arrays, "Rows by run-file key, in the order of the keys.")
+    .def_ro("complete", &RunOutput::complete)
+    .def_ro("message", &RunOutput::message, "Why the run stopped early ('' if complete).")
+    .def_ro("stop_reason", &RunOutput::stop_reason, "The category of the message.")
+    .def_ro("steps", &RunOutput::steps, "Integration steps taken.")
+    .def_ro("wall_time", &RunOutput::wall_time, "[s].");
+
   nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.sim.loop.Simulator).")
     .def(
-      "__init__",
-      [](
-        Simulator * self, const Plant & plant, const AdaptiveController & controller,
-        const InclinedCircle & trajectory, double dt, const std::string & mode, int substeps,
-        int record_every, bool check_limits, std::optional<MatrixXd> Gamma,
-        std::optional<VectorXd> a_true, const VectorXd & lower, const VectorXd & upper,
-        const std::vector<std::string> & inverted_joint_names) {
-        SimulatorSettings s;
-        s.dt = dt;
-        if (mode == "continuous")
-          s.mode = Mode::Continuous;
-        else if (mode == "sampled")
-          s.mode = Mode::Sampled;
-        else
-          throw std::invalid_argument(
-            "mode '" + mode + "' is not one of ('continuous', 'sampled')");
-        s.substeps = substeps;
-        s.record_every = record_every;
-        s.check_limits = check_limits;
-        s.lyapunov = Gamma.has_value() && a_true.has_value();
-        if (s.lyapunov)
-        {
-          s.Gamma = *Gamma;
-          s.a_true = *a_true;
-        }
-        s.lower = lower;
-        s.upper = upper;
-        s.inverted_joint_names = inverted_joint_names;
-        new (self) Simulator(plant, controller, trajectory, s);
-      },
-      "plant"_a, "controller"_a, "trajectory"_a, "dt"_a, "mode"_a, "substeps"_a, "record_every"_a,
-      "check_limits"_a, "Gamma"_a.none(), "a_true"_a.none(), "lower"_a, "upper"_a,
-      "inverted_joint_names"_a)
+      nb::init<
+        const Plant &, const AdaptiveController &, const InclinedCircle &,
+        const SimulatorSettings &, const RowShapes &>(),
+      "plant"_a, "controller"_a, "trajectory"_a, "settings"_a, "keys"_a,
+      "keys: the run-file keys to record and their per-row shapes (ffadapt.sim.schema."
+      "row_shapes(n, (), p).items()).")
     .def(
       "run",
       [](
@@ -371,43 +420,12 @@ NB_MODULE(_core, m)
           }
           return false;
         };
-        RunResult r;
-        {
+        const RunResult r = [&]() {
           nb::gil_scoped_release release;
-          r = sim.run(q0, v0, steps, poll, poll_every);
-        }
-        const Recorder & rec = r.record;
-        const Eigen::Index k = rec.rows;
-        auto mat = [k](const RowMatrixXd & x) {
-          return nb::cast(RowMatrixXd(x.topRows(k)), nb::rv_policy::move);
-        };
-        auto vec = [k](const RowMatrixXd & x) {
-          return nb::cast(VectorXd(x.col(0).head(k)), nb::rv_policy::move);
-        };
-        nb::dict arrays;
-        arrays["t"] = vec(rec.t);
-        arrays["base_pose"] = mat(rec.base_pose);
-        arrays["base_twist"] = mat(rec.base_twist);
-        arrays["phi"] = mat(rec.phi);
-        arrays["dphi"] = mat(rec.dphi);
-        arrays["tau"] = mat(rec.tau);
-        arrays["ee_pose"] = mat(rec.ee_pose);
-        arrays["ee_twist"] = mat(rec.ee_twist);
-        arrays["ee_pose_des"] = mat(rec.ee_pose_des);
-        arrays["ee_twist_des"] = mat(rec.ee_twist_des);
-        arrays["a_hat"] = mat(rec.a_hat);
-        arrays["lyapunov"] = vec(rec.lyapunov);
-        arrays["lyapunov_paper"] = vec(rec.lyapunov_paper);
-        arrays["clearance"] = vec(rec.clearance);
-        arrays["momentum"] = mat(rec.momentum);
-        nb::dict out;
-        out["arrays"] = arrays;
-        out["complete"] = r.complete;
-        out["message"] = r.message;
-        out["stop_reason"] = r.stop_reason;
-        out["steps"] = r.steps;
-        out["wall_time"] = r.wall_time;
-        return out;
+          return sim.run(q0, v0, steps, poll, poll_every);
+        }();
+        return RunOutput{
+          recordedArrays(r.record), r.complete, r.message, r.stop_reason, r.steps, r.wall_time};
       },
       "q0"_a, "v0"_a, "steps"_a, "progress"_a.none() = nb::none(), "poll_every"_a = 200)
     .def(

@@ -37,7 +37,7 @@ from ffadapt.cli import main
 from ffadapt.control import AdaptiveController, Measurement
 from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
 from ffadapt.scenarios import paper_scenario, practical_scenario, simulate
-from ffadapt.sim import RunSettings, compiled
+from ffadapt.sim import RunSettings, compiled, row_shapes
 
 pytestmark = pytest.mark.skipif(
     not compiled.is_available(), reason=compiled.unavailable_reason() or "core not built"
@@ -271,10 +271,156 @@ def test_interrupt_stops_the_compiled_run(practical) -> None:
         if len(calls) == 2:
             signal.raise_signal(signal.SIGINT)
 
-    out = sim._sim.run(*practical.initial_state(), 2000, hook, 100)
-    assert not out["complete"] and out["stop_reason"] == "interrupted"
-    assert out["message"].startswith("interrupted at t = ") and out["message"].endswith(" s")
-    assert 0 < out["steps"] < 2000 and len(out["arrays"]["t"]) == out["steps"] // 10
+    out = sim.core_simulator.run(*practical.initial_state(), 2000, hook, 100)
+    assert not out.complete and out.stop_reason == "interrupted"
+    assert out.message.startswith("interrupted at t = ") and out.message.endswith(" s")
+    assert 0 < out.steps < 2000 and len(out.arrays["t"]) == out.steps // 10
+
+
+# --------------------------------------------------------------------------- named settings
+
+
+def test_settings_cross_by_name(practical) -> None:
+    """Each field of the core's settings holds the public attribute of the same name."""
+    robot = practical.robot
+    ctrl = practical.controller(reading="printed", adapt=False)
+    s = compiled.controller_settings(ctrl)
+    for name in ("K_v", "Lambda", "Lambda_q", "Gamma_inv"):
+        np.testing.assert_array_equal(getattr(s, name), getattr(ctrl.gains, name), err_msg=name)
+    for name in ("a_hat0", "centering_mid", "centering_weight"):
+        np.testing.assert_array_equal(getattr(s, name), getattr(ctrl, name), err_msg=name)
+    for name in ("adapt", "reading", "dls_damping", "nullspace_gain", "centering_gain"):
+        assert getattr(s, name) == getattr(ctrl, name), name
+    traj = practical.trajectory()
+    c = compiled.circle_settings(traj)
+    for name in ("center", "u", "w", "quat"):
+        np.testing.assert_array_equal(getattr(c, name), getattr(traj, name), err_msg=name)
+    for name in ("radius", "period", "ramp", "direction", "start_angle"):
+        assert getattr(c, name) == getattr(traj, name), name
+    run = RunSettings(dt=1e-3, duration=0.1, mode="sampled", control_rate=500.0,
+                      record_dt=0.01, check_limits=False)  # fmt: skip
+    r = compiled.simulator_settings(robot, run)
+    for name in ("dt", "mode", "substeps", "record_every", "check_limits"):
+        assert getattr(r, name) == getattr(run, name), name
+    np.testing.assert_array_equal(r.lower, robot.limits.lower)
+    np.testing.assert_array_equal(r.upper, robot.limits.upper)
+    assert r.inverted_joint_names == list(robot.inverted_joint_names)
+    assert r.Gamma.size == r.a_true.size == 0  # no Lyapunov functions without a_true
+    g = compiled.simulator_settings(robot, run, ctrl.gains.Gamma, practical.a_true)
+    np.testing.assert_array_equal(g.Gamma, ctrl.gains.Gamma)
+    np.testing.assert_array_equal(g.a_true, practical.a_true)
+
+
+def test_enumerations_cross_by_their_python_names() -> None:
+    s = compiled.core().ControllerSettings()
+    assert s.reading == "exact"
+    s.reading = "printed"
+    assert s.reading == "printed"
+    with pytest.raises(ConfigError, match=r"^reading: 'Printed' is not one of"):
+        s.reading = "Printed"
+    r = compiled.core().SimulatorSettings()
+    r.mode = "sampled"
+    assert r.mode == "sampled"
+    with pytest.raises(ConfigError, match=r"^mode 'held' is not one of"):
+        r.mode = "held"
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("K_v", np.eye(5), r"K_v: shape \(5, 5\) but expected \(6, 6\)"),
+        ("Lambda", np.eye(6)[:3], r"Lambda: shape \(3, 6\) but expected \(6, 6\)"),
+        ("Lambda_q", np.eye(3), r"gains: gains are for n=3, p=20; robot has n=7, p=20"),
+        ("Gamma_inv", np.eye(4), r"gains: gains are for n=7, p=4; robot has n=7, p=20"),
+        ("a_hat0", np.zeros(3), r"a_hat0: shape \(3,\) but expected \(20,\)"),
+        ("centering_mid", np.zeros(2), r"centering_mid: shape \(2,\) but expected \(7,\)"),
+        ("centering_weight", np.zeros(0), r"centering_weight: shape \(0,\) but"),
+    ],
+)
+def test_a_controller_setting_of_the_wrong_size_is_one_line(practical, field, value, message):
+    ctrl = practical.controller()
+    s = compiled.controller_settings(ctrl)
+    setattr(s, field, value)
+    reg = compiled.make_regressor(ctrl.regressor)
+    with pytest.raises(ConfigError, match=f"^{message}") as info:
+        compiled.core().AdaptiveController(reg, s)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("field", "size"), [("center", 2), ("u", 4), ("w", 0), ("quat", 3)])
+def test_a_circle_setting_of_the_wrong_size_is_one_line(practical, field, size) -> None:
+    c = compiled.circle_settings(practical.trajectory())
+    setattr(c, field, np.zeros(size))
+    expected = 4 if field == "quat" else 3
+    with pytest.raises(
+        ConfigError, match=rf"^{field}: shape \({size},\) but expected \({expected},\)$"
+    ):
+        compiled.core().InclinedCircle(c)
+
+
+def _core_pieces(sc, settings: RunSettings | None = None, **changes):
+    """The core's plant, controller, circle and settings for a scenario (settings changed)."""
+    ctrl = sc.controller()
+    run = settings or RunSettings(dt=1e-3, duration=0.02)
+    s = compiled.simulator_settings(sc.robot, run, ctrl.gains.Gamma, sc.a_true)
+    for name, value in changes.items():
+        setattr(s, name, value)
+    return (compiled.make_plant(sc.robot, sc.plant_model()), compiled.make_controller(ctrl),
+            compiled.make_trajectory(sc.trajectory()), s)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"lower": np.zeros(3)}, r"lower: shape \(3,\) but expected \(7,\)"),
+        ({"upper": np.zeros(8)}, r"upper: shape \(8,\) but expected \(7,\)"),
+        ({"inverted_joint_names": ["a"]}, "inverted_joint_names: one name per joint"),
+        ({"a_true": np.zeros(0)}, r"a_true: shape \(0,\) but expected \(20,\)"),
+        ({"Gamma": np.eye(3)}, r"Gamma: shape \(3, 3\) but expected \(20, 20\)"),
+        ({"substeps": 0}, "substeps and record_every must be positive"),
+        ({"record_every": -1}, "substeps and record_every must be positive"),
+    ],
+)
+def test_a_simulator_setting_that_does_not_fit_is_one_line(practical, changes, message) -> None:
+    pieces = _core_pieces(practical, **changes)
+    keys = list(row_shapes(practical.robot.n, (), 20).items())
+    with pytest.raises(ConfigError, match=f"^{message}") as info:
+        compiled.core().Simulator(*pieces, keys)
+    assert "\n" not in str(info.value)
+
+
+# --------------------------------------------------------------------------- recorded keys
+
+
+@pytest.mark.parametrize(
+    ("keys", "message"),
+    [
+        ([("clearance", ())], "run-file key 'clearance': the compiled core does not record it"),
+        ([("phi", (6,))], r"run-file key 'phi': shape \(6,\) but the compiled core records \(7,\)"),
+        ([("t", (1,))], r"run-file key 't': shape \(1,\) but the compiled core records \(\)"),
+        ([("a_hat", (20, 1))], r"run-file key 'a_hat': shape \(20, 1\) but the compiled core"),
+        ([("t", ()), ("t", ())], "run-file key 't' is given twice"),
+    ],
+)
+def test_the_core_refuses_a_key_it_does_not_record(practical, keys, message) -> None:
+    with pytest.raises(ConfigError, match=f"^{message}") as info:
+        compiled.core().Simulator(*_core_pieces(practical), keys)
+    assert "\n" not in str(info.value)
+
+
+def test_the_core_records_the_keys_it_is_given_in_their_order(practical) -> None:
+    """A subset of the schema's keys, in another order: those rows only, the same numbers."""
+    pieces = _core_pieces(practical)
+    shapes = row_shapes(practical.robot.n, (), 20)
+    subset = [(k, shapes[k]) for k in ("tau", "lyapunov", "t", "momentum")]
+    q0, v0 = practical.initial_state()
+    some = compiled.core().Simulator(*pieces, subset).run(q0, v0, 20)
+    every = compiled.core().Simulator(*pieces, list(shapes.items())).run(q0, v0, 20)
+    assert list(some.arrays) == ["tau", "lyapunov", "t", "momentum"]
+    assert list(every.arrays) == list(shapes)
+    for key in some.arrays:
+        np.testing.assert_array_equal(some.arrays[key], every.arrays[key], err_msg=key)
+    assert some.arrays["t"].shape == (21,) and some.arrays["tau"].shape == (21, 7)
 
 
 # --------------------------------------------------------------------------- selection

@@ -42,13 +42,15 @@ namespace ffadapt
       return true;
     }
 
+    /// The measurement and state checks of the Python reference (ffadapt.validation
+    /// check_vector): StateError "name: problem".
     void checkFinite(const Eigen::Ref<const VectorXd> & x, const char * name)
     {
       if (!x.allFinite())
         throw StateError(std::string(name) + ": non-finite entry");
     }
 
-    void checkShape(Eigen::Index size, Eigen::Index expected, const char * name)
+    void checkStateSize(Eigen::Index size, Eigen::Index expected, const char * name)
     {
       if (size != expected)
         throw StateError(
@@ -91,7 +93,10 @@ namespace ffadapt
   , dls_(regressor.nv() - 6, settings.dls_damping)
   , svd_(6, regressor.nv() - 6, Eigen::ComputeThinU | Eigen::ComputeThinV)
   {
+    // sizes only: the values are the Python controller's, checked there
     const ControllerSettings & s = settings_;
+    checkShape(s.K_v.rows(), s.K_v.cols(), 6, 6, "K_v");
+    checkShape(s.Lambda.rows(), s.Lambda.cols(), 6, 6, "Lambda");
     if (
       s.Lambda_q.rows() != n_ || s.Lambda_q.cols() != n_ || s.Gamma_inv.rows() != p_
       || s.Gamma_inv.cols() != p_)
@@ -99,20 +104,11 @@ namespace ffadapt
         "gains: gains are for n=" + std::to_string(s.Lambda_q.rows())
         + ", p=" + std::to_string(s.Gamma_inv.rows()) + "; robot has n=" + std::to_string(n_)
         + ", p=" + std::to_string(p_));
-    checkShape(s.a_hat0.size(), p_, "a_hat0");
-    checkFinite(s.a_hat0, "a_hat0");
-    checkSize(s.mid.size(), n_, "mid");
+    checkSize(s.a_hat0.size(), p_, "a_hat0");
+    checkSize(s.centering_mid.size(), n_, "centering_mid");
     checkSize(s.centering_weight.size(), n_, "centering_weight");
-    if (!(std::isfinite(s.dls_damping) && s.dls_damping >= 0.0))
-      throw std::invalid_argument(
-        "dls_damping: " + formatG(s.dls_damping, 17) + " must be finite and >= 0");
-    if (!(std::isfinite(s.nullspace_gain) && s.nullspace_gain >= 0.0))
-      throw std::invalid_argument("nullspace_gain: must be finite and >= 0");
-    if (!(std::isfinite(s.centering_gain) && s.centering_gain >= 0.0))
-      throw std::invalid_argument("centering_gain: must be finite and >= 0");
-    if (!(s.K_v.allFinite() && s.Lambda.allFinite() && s.Lambda_q.allFinite()
-          && s.Gamma_inv.allFinite()))
-      throw std::invalid_argument("gains: non-finite entry");
+    K_v_ = s.K_v;
+    Lambda_ = s.Lambda;
 
     // Λ_q is given in URDF joint order; (12) is written on the inverted chain, whose joints
     // are reversed with opposite sign, so the gain there is Λ_q reversed in both indices
@@ -121,10 +117,6 @@ namespace ffadapt
     Lambda_q_inv_diag_ = Lambda_q_inv_.diagonal();
     Gamma_inv_diagonal_ = exactlyDiagonal(s.Gamma_inv);
     Gamma_inv_diag_ = s.Gamma_inv.diagonal();
-    mid_ = s.mid;
-    centering_weight_ = s.centering_weight;
-    if (!(mid_.allFinite() && centering_weight_.allFinite()))
-      throw std::invalid_argument("mid, centering_weight: non-finite entry");
 
     H_hat_.setZero(nv_, nv_);
     phidot_r_.setZero(n_);
@@ -147,9 +139,9 @@ namespace ffadapt
   void AdaptiveController::checkMeasurement(
     const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v) const
   {
-    checkShape(q.size(), 7 + n_, "measurement.q");
+    checkStateSize(q.size(), 7 + n_, "measurement.q");
     checkFinite(q, "measurement.q");
-    checkShape(v.size(), 6 + n_, "measurement.v");
+    checkStateSize(v.size(), 6 + n_, "measurement.v");
     checkFinite(v, "measurement.v");
     checkQuaternion(q[3], q[4], q[5], q[6], "measurement.q[3:7]");
   }
@@ -176,9 +168,9 @@ namespace ffadapt
     x_tilde << ref.pose.head<3>() - q.head<3>(), e_o;
     xdot_tilde << ref.twist.head<3>() - xdot_w.head<3>(), de_o;
     // (9): eta_w = twist_d + K_v x_tilde, its exact derivative; (10): s_w = eta_w - xdot_w
-    const Vector6d eta_w = ref.twist + settings_.K_v * x_tilde;
-    const Vector6d etadot_w = ref.accel + settings_.K_v * xdot_tilde;
-    const Vector6d Lambda_s_w = settings_.Lambda * (eta_w - xdot_w);
+    const Vector6d eta_w = ref.twist + K_v_ * x_tilde;
+    const Vector6d etadot_w = ref.accel + K_v_ * xdot_tilde;
+    const Vector6d Lambda_s_w = Lambda_ * (eta_w - xdot_w);
     // LOCAL: R^T on each 3-block; etadot_L gets - omega_L x eta_L on each block
     for (int i = 0; i < 6; i += 3)
     {
@@ -197,7 +189,8 @@ namespace ffadapt
       phidot_c_.setZero();
       return;
     }
-    phidot_c_ = (-settings_.centering_gain * centering_weight_).cwiseProduct(q.tail(n_) - mid_);
+    phidot_c_ = (-settings_.centering_gain * settings_.centering_weight)
+                  .cwiseProduct(q.tail(n_) - settings_.centering_mid);
   }
 
   void AdaptiveController::dlsSolve(const Eigen::Ref<const MatrixXd> & H_em, int k)
@@ -249,7 +242,7 @@ namespace ffadapt
   {
     const int n = n_, p = p_;
     checkMeasurement(q, v);
-    checkShape(state.size(), stateSize(), "state");
+    checkStateSize(state.size(), stateSize(), "state");
     checkFinite(state, "state");
     const auto a_hat = state.head(p);
     const auto phidot = v.tail(n);

@@ -29,51 +29,37 @@ namespace ffadapt
     }
   } // namespace
 
-  void Recorder::allocate(int capacity, int n, int p)
-  {
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    rows = 0;
-    for (auto field :
-         {std::make_pair(&t, 1), std::make_pair(&base_pose, 7), std::make_pair(&base_twist, 6),
-          std::make_pair(&phi, n), std::make_pair(&dphi, n), std::make_pair(&tau, n),
-          std::make_pair(&ee_pose, 7), std::make_pair(&ee_twist, 6),
-          std::make_pair(&ee_pose_des, 7), std::make_pair(&ee_twist_des, 6),
-          std::make_pair(&a_hat, p), std::make_pair(&lyapunov, 1),
-          std::make_pair(&lyapunov_paper, 1), std::make_pair(&clearance, 1),
-          std::make_pair(&momentum, 6)})
-      field.first->setConstant(capacity, field.second, nan);
-  }
-
   Simulator::Simulator(
     const Plant & plant,
     const AdaptiveController & controller,
     const InclinedCircle & trajectory,
-    const SimulatorSettings & settings)
+    const SimulatorSettings & settings,
+    const RowShapes & keys)
   : plant_(plant)
   , controller_(controller)
   , trajectory_(trajectory)
   , settings_(settings)
+  , recorder_(keys, controller.n(), controller.p())
+  , lyapunov_(settings.Gamma.size() > 0 || settings.a_true.size() > 0)
   {
+    // sizes and counts only (indexing, division): the values are RunSettings', checked there
     n_ = controller_.n();
     nv_ = plant_.model().nv;
     nq_ = plant_.model().nq;
     if (nv_ != 6 + n_)
       throw std::invalid_argument(
         "the plant has nv = " + std::to_string(nv_) + ", the controller n = " + std::to_string(n_));
-    if (!(std::isfinite(settings_.dt) && settings_.dt > 0))
-      throw std::invalid_argument("dt must be a positive number of seconds");
     if (settings_.substeps < 1 || settings_.record_every < 1)
       throw std::invalid_argument("substeps and record_every must be positive");
     checkSize(settings_.lower.size(), n_, "lower");
     checkSize(settings_.upper.size(), n_, "upper");
     if ((int)settings_.inverted_joint_names.size() != n_)
       throw std::invalid_argument("inverted_joint_names: one name per joint is needed");
-    if (settings_.lyapunov)
+    if (lyapunov_) // both or neither
     {
       const int p = controller_.p();
       checkSize(settings_.a_true.size(), p, "a_true");
-      if (settings_.Gamma.rows() != p || settings_.Gamma.cols() != p)
-        throw std::invalid_argument("Gamma: shape does not match the parameters");
+      checkShape(settings_.Gamma.rows(), settings_.Gamma.cols(), p, p, "Gamma");
     }
     // inverted-chain coordinates: φ' = -reversed(φ)
     lo_inv_ = -settings_.upper.reverse();
@@ -179,20 +165,26 @@ namespace ffadapt
     const ControlOutput & out,
     const VectorXd & xc)
   {
-    const int k = rec.rows, n = n_, p = controller_.p();
-    plant_.toBase(q, v, q_base_, v_base_);
-    rec.t(k, 0) = t;
-    rec.base_pose.row(k) = q_base_.head<7>().transpose();
-    rec.base_twist.row(k) = worldAligned(q_base_.head<7>(), v_base_.head<6>()).transpose();
-    rec.phi.row(k) = q_base_.tail(n).transpose();
-    rec.dphi.row(k) = v_base_.tail(n).transpose();
-    rec.tau.row(k) = out.tau.transpose();
-    rec.ee_pose.row(k) = q.head<7>().transpose();
-    rec.ee_twist.row(k) = worldAligned(q.head<7>(), v.head<6>()).transpose();
-    rec.ee_pose_des.row(k) = ref_.pose.transpose();
-    rec.ee_twist_des.row(k) = ref_.twist.transpose();
-    rec.a_hat.row(k) = xc.head(p).transpose();
-    if (settings_.lyapunov)
+    typedef Quantity Q;
+    const int n = n_, p = controller_.p();
+    rec.set(Q::t, t);
+    if (
+      rec.records(Q::base_pose) || rec.records(Q::base_twist) || rec.records(Q::phi)
+      || rec.records(Q::dphi))
+    {
+      plant_.toBase(q, v, q_base_, v_base_);
+      rec.set(Q::base_pose, q_base_.head<7>());
+      rec.set(Q::base_twist, worldAligned(q_base_.head<7>(), v_base_.head<6>()));
+      rec.set(Q::phi, q_base_.tail(n));
+      rec.set(Q::dphi, v_base_.tail(n));
+    }
+    rec.set(Q::tau, out.tau);
+    rec.set(Q::ee_pose, q.head<7>());
+    rec.set(Q::ee_twist, worldAligned(q.head<7>(), v.head<6>()));
+    rec.set(Q::ee_pose_des, ref_.pose);
+    rec.set(Q::ee_twist_des, ref_.twist);
+    rec.set(Q::a_hat, xc.head(p));
+    if (lyapunov_ && (rec.records(Q::lyapunov) || rec.records(Q::lyapunov_paper)))
     {
       // V = 1/2 s_full^T H s_full + 1/2 ã^T Γ ã and the paper's (15) with H* (eq. 6)
       const MatrixXd & H = plant_.inertia(q);
@@ -204,11 +196,12 @@ namespace ffadapt
       const MatrixXd H_star = H.bottomRightCorner(n, n)
                               - H_em.transpose() * Eigen::PartialPivLU<Matrix6d>(H_e).solve(H_em);
       const auto s_q = s_full.tail(n);
-      rec.lyapunov(k, 0) = 0.5 * s_full.dot(H * s_full) + parameter_term;
-      rec.lyapunov_paper(k, 0) = 0.5 * s_q.dot(H_star * s_q) + parameter_term;
+      rec.set(Q::lyapunov, 0.5 * s_full.dot(H * s_full) + parameter_term);
+      rec.set(Q::lyapunov_paper, 0.5 * s_q.dot(H_star * s_q) + parameter_term);
     }
-    rec.momentum.row(k) = plant_.worldMomentum(q, v).transpose();
-    rec.rows += 1;
+    if (rec.records(Q::momentum))
+      rec.set(Q::momentum, plant_.worldMomentum(q, v));
+    rec.next();
   }
 
   void Simulator::check(double t, const VectorXd & q, const VectorXd & v, const VectorXd & xc) const
@@ -243,9 +236,9 @@ namespace ffadapt
     const long rows = ctrl_steps / s.record_every + 1;
     if (rows > 2147483647L)
       throw std::invalid_argument("too many rows to record: " + std::to_string(rows));
-    RunResult result;
+    RunResult result{recorder_};
     Recorder & rec = result.record;
-    rec.allocate((int)rows, n_, controller_.p());
+    rec.allocate(rows);
     VectorXd q = q0, v = v0, xc = VectorXd::Zero(nx_);
     trajectory_(0.0, ref_);
     ref_time_ = 0.0;

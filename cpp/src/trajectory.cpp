@@ -8,10 +8,23 @@
 
 namespace ffadapt
 {
+  InclinedCircle::InclinedCircle(const CircleSettings & settings)
+  : settings_(settings)
+  {
+    checkSize(settings.center.size(), 3, "center");
+    checkSize(settings.u.size(), 3, "u");
+    checkSize(settings.w.size(), 3, "w");
+    checkSize(settings.quat.size(), 4, "quat");
+    center_ = settings.center;
+    u_ = settings.u;
+    w_ = settings.w;
+    quat_ = settings.quat;
+  }
+
   void InclinedCircle::angle(double t, double & th, double & dth, double & ddth) const
   {
-    const double Om = direction * 2.0 * M_PI / period;
-    const double T = ramp;
+    const double Om = settings_.direction * 2.0 * M_PI / settings_.period;
+    const double T = settings_.ramp;
     if (t <= 0.0)
     {
       th = dth = ddth = 0.0;
@@ -34,12 +47,14 @@ namespace ffadapt
   {
     double th, dth, ddth;
     angle(t, th, dth, ddth);
-    const double c = std::cos(start_angle + th), s = std::sin(start_angle + th);
-    const double r = radius;
-    const Vector3d pos = center + r * (c * u + s * w);
+    const double a = settings_.start_angle + th;
+    const double c = std::cos(a), s = std::sin(a);
+    const double r = settings_.radius;
+    const Vector3d &u = u_, &w = w_;
+    const Vector3d pos = center_ + r * (c * u + s * w);
     const Vector3d vel = r * dth * (-s * u + c * w);
     const Vector3d acc = r * ddth * (-s * u + c * w) - r * (dth * dth) * (c * u + s * w);
-    ref.pose << pos, quat;
+    ref.pose << pos, quat_;
     ref.twist << vel, Vector3d::Zero();
     ref.accel << acc, Vector3d::Zero();
   }

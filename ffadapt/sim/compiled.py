@@ -3,15 +3,20 @@
 The core (C++ on Pinocchio, ``cpp/``) holds the same pieces as the Python reference: the
 regressor of :mod:`ffadapt.dynamics.regressor`, the controller of
 :mod:`ffadapt.control.adaptive`, the inclined circle of :mod:`ffadapt.sim.trajectory`, the
-plant, the Munthe-Kaas RK4 and the recorder of :mod:`ffadapt.scenarios.run`. It is built from
-what Python already has:
+plant and the Munthe-Kaas RK4 of :mod:`ffadapt.sim.loop`, and the recorder of
+:mod:`ffadapt.sim.recording`, which records the keys of :func:`ffadapt.sim.schema.row_shapes`.
+It is built from what Python already has:
 
 * the inverted chain's URDF XML as Python writes it (``robot.inverted_urdf``; the one
   re-rooting implementation stays in :mod:`ffadapt.robot.urdf`), parsed by Pinocchio's C++ URDF
   parser, with the body inertias copied from Python's Pinocchio models (the known-link model
   of the regressor, the true plant), so that the two sides hold the same numbers;
-* the uncertain bodies' joint ids and 10x10 parameter maps ``M``, the base link's offset, the
-  gains and options of the controller (validated by the Python classes first).
+* the uncertain bodies' joint ids and 10x10 parameter maps ``M``, the base link's offset;
+* settings objects filled field by field, by name, from public attributes: the controller's
+  gains and options (``_core.ControllerSettings``), the circle's centre, plane and timing
+  (``_core.CircleSettings``), the run's :class:`~ffadapt.sim.settings.RunSettings` and the
+  robot's limits (``_core.SimulatorSettings``). Their values are checked by the Python classes
+  that hold them; the core checks only that the sizes fit together.
 
 Only :class:`~ffadapt.control.AdaptiveController` itself (not a subclass, which may
 override ``compute``) on an :class:`~ffadapt.sim.trajectory.InclinedCircle` runs compiled; any
@@ -22,7 +27,8 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, cast
+from types import ModuleType
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import pinocchio as pin
@@ -35,19 +41,23 @@ from ..exceptions import BackendUnavailable, ConfigError, ModelError
 from ..robot.model import FreeFloatingRobot
 from ..robot.urdf import to_xml
 from ..validation import check_type
+from .schema import row_shapes
 from .settings import RunSettings
 from .trajectory import InclinedCircle
 
 if TYPE_CHECKING:  # ffadapt.scenarios.run imports this module (at run time, inside functions)
     from .recording import SimulationResult
 
-try:  # built by pip install unless FFADAPT_BUILD_CORE=0
-    from .. import _core  # type: ignore[attr-defined]
-
-    _IMPORT_ERROR = ""
-except ImportError as e:  # pragma: no cover - depends on the install
-    _core = None
-    _IMPORT_ERROR = str(e).splitlines()[0] if str(e) else type(e).__name__
+#: why ``ffadapt._core`` did not import ("" if it did)
+_IMPORT_ERROR = ""
+if TYPE_CHECKING:  # the build's stub, ffadapt/_core.pyi: the core's real signatures
+    from .. import _core
+else:
+    try:  # built by pip install unless FFADAPT_BUILD_CORE=0
+        from .. import _core
+    except ImportError as e:  # pragma: no cover - depends on the install
+        _core = None
+        _IMPORT_ERROR = str(e).splitlines()[0] if str(e) else type(e).__name__
 
 #: the backends simulate() accepts
 BACKENDS = ("auto", "compiled", "python")
@@ -71,7 +81,7 @@ def unavailable_reason() -> str:
     return "" if _core is not None else f"{BUILD_HINT}; import failed: {_IMPORT_ERROR}"
 
 
-def core() -> Any:
+def core() -> ModuleType:
     """The ``ffadapt._core`` module; :class:`BackendUnavailable` saying how to build it."""
     if _core is None:
         raise BackendUnavailable(BUILD_HINT)
@@ -177,10 +187,11 @@ def _check_structure(robot: FreeFloatingRobot, model: pin.Model, what: str) -> N
         raise ModelError(f"{what} does not have the kinematics of {robot.source}'s inverted chain")
 
 
-def make_regressor(reg: Regressor) -> Any:
+def make_regressor(reg: Regressor) -> _core.Regressor:
     """The core's regressor for a Python :class:`~ffadapt.dynamics.regressor.Regressor`."""
+    core()
     _check_structure(reg.robot, reg.known_model, "the regressor's known-link model")
-    return core().Regressor(
+    return _core.Regressor(
         inverted_xml(reg.robot),
         raw_inertias(reg.known_model),
         [b.joint_id for b in reg.bodies],
@@ -188,38 +199,92 @@ def make_regressor(reg: Regressor) -> Any:
     )
 
 
-def make_controller(ctrl: AdaptiveController) -> Any:
-    """The core's controller for an :class:`~ffadapt.control.AdaptiveController`.
-
-    It gets the gains and options as validated by the Python class.
-    """
+def controller_settings(ctrl: AdaptiveController) -> _core.ControllerSettings:
+    """The controller's gains and options, by name, as the Python class checked them."""
+    core()
     g = ctrl.gains
-    return core().AdaptiveController(
-        make_regressor(ctrl.regressor),
-        np.asarray(g.K_v), np.asarray(g.Lambda), np.asarray(g.Lambda_q),
-        np.asarray(g.Gamma_inv), ctrl.a_hat0, ctrl.adapt, ctrl.reading, ctrl.dls_damping,
-        ctrl.nullspace_gain, ctrl.centering_gain, ctrl.centering_mid, ctrl.centering_weight,
-    )  # fmt: skip
+    s = _core.ControllerSettings()
+    s.K_v = np.asarray(g.K_v, dtype=float)
+    s.Lambda = np.asarray(g.Lambda, dtype=float)
+    s.Lambda_q = np.asarray(g.Lambda_q, dtype=float)
+    s.Gamma_inv = np.asarray(g.Gamma_inv, dtype=float)
+    s.a_hat0 = ctrl.a_hat0
+    s.adapt = ctrl.adapt
+    s.reading = ctrl.reading
+    s.dls_damping = ctrl.dls_damping
+    s.nullspace_gain = ctrl.nullspace_gain
+    s.centering_gain = ctrl.centering_gain
+    s.centering_mid = ctrl.centering_mid
+    s.centering_weight = ctrl.centering_weight
+    return s
 
 
-def make_trajectory(traj: InclinedCircle) -> Any:
-    """The core's inclined circle (centre and plane as the Python object computed them)."""
-    return core().InclinedCircle(
-        traj.center, traj.u, traj.w, np.asarray(traj.quat, dtype=float),
-        float(traj.radius), float(traj.period), float(traj.ramp), float(traj.direction),
-        float(traj.start_angle),
-    )  # fmt: skip
+def make_controller(ctrl: AdaptiveController) -> _core.AdaptiveController:
+    """The core's controller for an :class:`~ffadapt.control.AdaptiveController`."""
+    return _core.AdaptiveController(make_regressor(ctrl.regressor), controller_settings(ctrl))
 
 
-def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> Any:
+def circle_settings(traj: InclinedCircle) -> _core.CircleSettings:
+    """The circle's centre and plane as the Python object computed them, and its timing."""
+    core()
+    s = _core.CircleSettings()
+    s.center = traj.center
+    s.u = traj.u
+    s.w = traj.w
+    s.quat = np.asarray(traj.quat, dtype=float)
+    s.radius = float(traj.radius)
+    s.period = float(traj.period)
+    s.ramp = float(traj.ramp)
+    s.direction = float(traj.direction)
+    s.start_angle = float(traj.start_angle)
+    return s
+
+
+def make_trajectory(traj: InclinedCircle) -> _core.InclinedCircle:
+    """The core's inclined circle."""
+    return _core.InclinedCircle(circle_settings(traj))
+
+
+def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> _core.Plant:
     """The core's plant: the inverted chain with ``plant_model``'s inertias."""
+    core()
     _check_structure(robot, plant_model, "the plant model")
-    return core().Plant(
+    return _core.Plant(
         inverted_xml(robot),
         raw_inertias(plant_model),
         robot.base_link,
         robot.link_offsets[robot.base_link].homogeneous,
     )
+
+
+def simulator_settings(
+    robot: FreeFloatingRobot,
+    settings: RunSettings,
+    Gamma: np.ndarray | None = None,
+    a_true: np.ndarray | None = None,
+) -> _core.SimulatorSettings:
+    """A run's settings, the robot's limits and what the Lyapunov functions need, by name.
+
+    Args:
+        robot: the robot (joint limits, URDF order; joint names, inverted chain's order).
+        settings: the run's checked settings.
+        Gamma: (p, p) Γ, with ``a_true``, for the Lyapunov functions; None for none.
+        a_true: (p,) true parameters, with ``Gamma``.
+    """
+    core()
+    s = _core.SimulatorSettings()
+    s.dt = settings.dt
+    s.mode = settings.mode
+    s.substeps = settings.substeps
+    s.record_every = settings.record_every
+    s.check_limits = settings.check_limits
+    if Gamma is not None and a_true is not None:
+        s.Gamma = np.asarray(Gamma, dtype=float)
+        s.a_true = np.asarray(a_true, dtype=float)
+    s.lower = np.asarray(robot.limits.lower, dtype=float)
+    s.upper = np.asarray(robot.limits.upper, dtype=float)
+    s.inverted_joint_names = list(robot.inverted_joint_names)
+    return s
 
 
 # --------------------------------------------------------------------------- the closed loop
@@ -262,19 +327,20 @@ class CompiledSimulator:
         self.robot = robot
         self.controller = adaptive
         self.trajectory = circle
-        self.dt = settings.dt
-        self.mode = settings.mode
-        self.substeps = settings.substeps
-        self.record_every = settings.record_every
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
         Gamma = None if self.a_true is None else np.asarray(adaptive.gains.Gamma)
-        lo, hi = robot.limits.lower, robot.limits.upper
-        self._sim = core().Simulator(
-            make_plant(robot, plant_model), make_controller(adaptive),
-            make_trajectory(circle), self.dt, self.mode, self.substeps, self.record_every,
-            settings.check_limits, Gamma, self.a_true, np.asarray(lo, dtype=float),
-            np.asarray(hi, dtype=float), list(robot.inverted_joint_names),
-        )  # fmt: skip
+        #: the run-file keys the loop records, with their per-row shapes (the core has no
+        #: sensor or actuator groups)
+        self.keys = row_shapes(robot.n, (), adaptive.p)
+        #: the core's closed loop
+        self.core_simulator = _core.Simulator(
+            make_plant(robot, plant_model),
+            make_controller(adaptive),
+            make_trajectory(circle),
+            simulator_settings(robot, settings, Gamma, self.a_true),
+            list(self.keys.items()),
+        )
+        self._sim = self.core_simulator  # the name ffadapt.studies.bench reads
 
     def run(
         self,
@@ -291,31 +357,31 @@ class CompiledSimulator:
 
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
         self.controller.check_measurement(Measurement(0.0, q, v))  # the reference's input checks
-        steps, ctrl_steps = self.settings.steps, self.settings.control_steps
+        settings = self.settings
         bar, callback = None, None
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=ctrl_steps, unit="step", desc=self.mode, leave=False,
-                       mininterval=0.5, delay=1.0)  # fmt: skip
-            substeps = self.substeps
+            bar = tqdm(total=settings.control_steps, unit="step", desc=settings.mode,
+                       leave=False, mininterval=0.5, delay=1.0)  # fmt: skip
+            substeps = settings.substeps
 
             def callback(done: int) -> None:
                 bar.update(done // substeps - bar.n)
 
         try:
-            out = self._sim.run(q, v, steps, callback, self.POLL_EVERY)
+            out = self.core_simulator.run(q, v, settings.steps, callback, self.POLL_EVERY)
         finally:
             if bar is not None:
                 bar.close()
         result = SimulationResult(
-            arrays=out["arrays"],
-            complete=bool(out["complete"]),
-            message=str(out["message"]),
-            stop_reason=str(out["stop_reason"]),
-            steps=int(out["steps"]),
-            wall_time=float(out["wall_time"]),
+            arrays=out.arrays,
+            complete=out.complete,
+            message=out.message,
+            stop_reason=out.stop_reason,
+            steps=out.steps,
+            wall_time=out.wall_time,
         )
         if result.message and raise_on_divergence:
-            raise SimulationDiverged(result.message, result.steps * self.dt, result)
+            raise SimulationDiverged(result.message, result.steps * settings.dt, result)
         return result

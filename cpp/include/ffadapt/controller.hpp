@@ -22,22 +22,32 @@ namespace ffadapt
     Printed
   };
 
-  /// \brief Gains and options of the controller; joint quantities in URDF order and sign.
+  ///
+  /// \brief Gains and options of the controller, named as the Python controller holds them
+  ///        (ffadapt/control/adaptive.py: its gains K_v, Lambda, Lambda_q, Gamma_inv and its
+  ///        public attributes), joint quantities in URDF order and sign unless said.
+  ///
+  /// Their values are checked by the Python controller's constructor; the C++ one checks only
+  /// the sizes (std::invalid_argument, one line).
+  ///
   struct ControllerSettings
   {
-    Matrix6d K_v;       ///< (9) output error gain [1/s]
-    Matrix6d Lambda;    ///< (11) Cartesian reference-error gain
-    MatrixXd Lambda_q;  ///< (12) (n, n) joint reference-error gain, URDF joint order
-    MatrixXd Gamma_inv; ///< (13) (p, p) adaptation gain
+    MatrixXd K_v;       ///< (6, 6) (9) output error gain [1/s]
+    MatrixXd Lambda;    ///< (6, 6) (11) Cartesian reference-error gain
+    MatrixXd Lambda_q;  ///< (n, n) (12) joint reference-error gain, URDF joint order
+    MatrixXd Gamma_inv; ///< (p, p) (13) adaptation gain
     VectorXd a_hat0;    ///< (p,) initial estimate (the planned model)
     bool adapt = true;  ///< integrate (13); false freezes a_hat (the non-adaptive baseline)
     Reading reading = Reading::Exact;
     double dls_damping = 1e-6;   ///< λ of the damped least-squares inverse [kg m]
     double nullspace_gain = 0.0; ///< K_n [1/s]
     double centering_gain = 0.0; ///< K_c [rad^2/s]
-    /// (n,) joint-range middle and weight 1/half-range² of the centring rate, inverted chain's
-    /// coordinates (φ' = -reversed(φ)); weight 0 for an unlimited joint
-    VectorXd mid, centering_weight;
+    /// (n,) joint-range middle of the centring rate [rad], inverted chain's coordinates
+    /// (φ' = -reversed(φ))
+    VectorXd centering_mid;
+    /// (n,) weight 1/half-range² of the centring rate [1/rad²], inverted chain's order; 0 for
+    /// an unlimited joint
+    VectorXd centering_weight;
   };
 
   ///
@@ -126,12 +136,12 @@ namespace ffadapt
     Regressor regressor_;
     ControllerSettings settings_;
     int n_, p_, nv_;
+    Matrix6d K_v_, Lambda_; // settings_.K_v and Lambda at their fixed size
     MatrixXd Lambda_q_inv_; // Λ_q on the inverted chain (reversed in both indices)
     // a diagonal Λ_q or Γ⁻¹ (the paper's, every scenario's) is applied as its diagonal: the
     // same numbers, without a dense matrix-vector product
     bool Lambda_q_diagonal_, Gamma_inv_diagonal_;
     VectorXd Lambda_q_inv_diag_, Gamma_inv_diag_;
-    VectorXd mid_, centering_weight_;
 
     // workspaces
     Vector6d eta_, etadot_, s_, Lambda_s_;

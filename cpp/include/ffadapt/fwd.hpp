@@ -64,6 +64,22 @@ namespace ffadapt
         + std::to_string(expected) + ",)");
   }
 
+  /// \brief Throw std::invalid_argument("name: shape (rows, cols) but expected (erows, ecols)")
+  ///        unless the shapes are equal.
+  inline void checkShape(
+    Eigen::Index rows,
+    Eigen::Index cols,
+    Eigen::Index expected_rows,
+    Eigen::Index expected_cols,
+    const char * name)
+  {
+    if (rows != expected_rows || cols != expected_cols)
+      throw std::invalid_argument(
+        std::string(name) + ": shape (" + std::to_string(rows) + ", " + std::to_string(cols)
+        + ") but expected (" + std::to_string(expected_rows) + ", " + std::to_string(expected_cols)
+        + ")");
+  }
+
 } // namespace ffadapt
 
 #endif // FFADAPT_FWD_HPP

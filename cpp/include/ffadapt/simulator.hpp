@@ -9,6 +9,7 @@
 #include "ffadapt/controller.hpp"
 #include "ffadapt/fwd.hpp"
 #include "ffadapt/plant.hpp"
+#include "ffadapt/recorder.hpp"
 #include "ffadapt/trajectory.hpp"
 
 #include <functional>
@@ -25,35 +26,30 @@ namespace ffadapt
     Sampled
   };
 
-  /// \brief Settings of a run, checked on the Python side (ffadapt/sim/settings.py,
-  ///        RunSettings) before entry.
+  ///
+  /// \brief Settings of a run, named as the Python side's: the step, mode and counts of
+  ///        RunSettings (ffadapt/sim/settings.py, which checks their values before entry), the
+  ///        robot's limits, and what the Lyapunov functions need.
+  ///
   struct SimulatorSettings
   {
     double dt = 1e-3; ///< integration step [s]
     Mode mode = Mode::Continuous;
-    int substeps = 1;         ///< integration steps per control period (sampled mode)
-    int record_every = 1;     ///< control steps per recorded row
+    int substeps = 1;         ///< integration steps per control period (sampled mode), >= 1
+    int record_every = 1;     ///< control steps per recorded row, >= 1
     bool check_limits = true; ///< stop when a joint leaves its position limits
-    bool lyapunov = false;    ///< record the Lyapunov functions (needs Gamma and a_true)
-    MatrixXd Gamma;           ///< (p, p) Γ = (Γ⁻¹)⁻¹
-    VectorXd a_true;          ///< (p,) true parameters (only for the Lyapunov functions)
-    VectorXd lower, upper;    ///< (n,) position limits, URDF order and sign
-    std::vector<std::string> inverted_joint_names; ///< for the joint-limit message
-  };
-
-  /// \brief The recorded rows of a run, one array per run-file key (rows x width, row-major).
-  struct Recorder
-  {
-    int rows = 0; ///< rows filled
-    RowMatrixXd t, base_pose, base_twist, phi, dphi, tau, ee_pose, ee_twist, ee_pose_des,
-      ee_twist_des, a_hat, lyapunov, lyapunov_paper, clearance, momentum;
-    void allocate(int capacity, int n, int p);
+    /// (p, p) Γ = (Γ⁻¹)⁻¹ and (p,) the true parameters, for the Lyapunov functions of the
+    /// record: both given, or both empty (then those keys are NaN)
+    MatrixXd Gamma;
+    VectorXd a_true;
+    VectorXd lower, upper;                         ///< (n,) position limits, URDF order and sign
+    std::vector<std::string> inverted_joint_names; ///< (n,) for the joint-limit message
   };
 
   /// \brief What a run returns: the rows, and why it stopped early if it did.
   struct RunResult
   {
-    Recorder record;
+    Recorder record; ///< the rows filled (record.rows())
     bool complete = true;
     std::string message;     ///< "" if complete
     std::string stop_reason; ///< one of ffadapt.analysis.runfile.STOP_REASONS, "" if complete
@@ -77,11 +73,15 @@ namespace ffadapt
   class Simulator
   {
   public:
+    /// \param[in] keys the run-file keys to record and their per-row shapes (Recorder).
+    ///
+    /// Throws std::invalid_argument (one line) where the sizes do not fit together.
     Simulator(
       const Plant & plant,
       const AdaptiveController & controller,
       const InclinedCircle & trajectory,
-      const SimulatorSettings & settings);
+      const SimulatorSettings & settings,
+      const RowShapes & keys);
 
     /// \brief Simulate from the inverted-chain state (q0, v0) for ``steps`` integration steps
     ///        (RunSettings.steps on the Python side).
@@ -146,6 +146,8 @@ namespace ffadapt
     AdaptiveController controller_;
     InclinedCircle trajectory_;
     SimulatorSettings settings_;
+    Recorder recorder_; // the keys, resolved; copied and allocated by run()
+    bool lyapunov_;     // Γ and a_true given
     int n_, nv_, nq_, nx_;
     VectorXd lo_inv_, hi_inv_;
 
