@@ -50,3 +50,21 @@ set_target_properties(_core PROPERTIES
   BUILD_WITH_INSTALL_RPATH OFF)
 install(TARGETS _core LIBRARY DESTINATION ffadapt)
 
+# the type stubs ffadapt/_core.pyi, generated from the built module (so that mypy checks
+# ffadapt/sim/compiled.py against the real signatures) and installed beside it
+nanobind_add_stub(_core_stub
+  MODULE _core
+  OUTPUT _core.pyi
+  PYTHON_PATH $<TARGET_FILE_DIR:_core>
+  DEPENDS _core)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/_core.pyi" DESTINATION ffadapt)
+if(SKBUILD_STATE STREQUAL "editable")
+  # an editable install imports ffadapt/ from the checkout, and type checkers look for the
+  # stub there (they do not follow the editable redirect): a copy, ignored by git
+  set(FFADAPT_CHECKOUT_STUB "${PROJECT_SOURCE_DIR}/ffadapt/_core.pyi")
+  add_custom_command(
+    OUTPUT "${FFADAPT_CHECKOUT_STUB}"
+    COMMAND "${CMAKE_COMMAND}" -E copy "${CMAKE_CURRENT_BINARY_DIR}/_core.pyi" "${FFADAPT_CHECKOUT_STUB}"
+    DEPENDS "${CMAKE_CURRENT_BINARY_DIR}/_core.pyi")
+  add_custom_target(_core_stub_checkout ALL DEPENDS "${FFADAPT_CHECKOUT_STUB}")
+endif()
