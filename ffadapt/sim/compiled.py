@@ -8,7 +8,7 @@ plant and the Munthe-Kaas RK4 of :mod:`ffadapt.sim.loop`, and the recorder of
 It is built from what Python already has:
 
 * the inverted chain's URDF XML as Python writes it (``robot.inverted_urdf``; the one
-  re-rooting implementation stays in :mod:`ffadapt.robot.urdf`), parsed by Pinocchio's C++ URDF
+  re-rooting implementation stays in :mod:`ffadapt.robot.reroot`), parsed by Pinocchio's C++ URDF
   parser, with the body inertias copied from Python's Pinocchio models (the known-link model
   of the regressor, the true plant), so that the two sides hold the same numbers;
 * the uncertain bodies' joint ids and 10x10 parameter maps ``M``, the base link's offset;
