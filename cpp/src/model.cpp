@@ -6,28 +6,8 @@
 
 #include <pinocchio/parsers/urdf.hpp>
 
-#include <cstdio>
-#include <sstream>
-
 namespace ffadapt
 {
-  std::string formatG(double x, int digits)
-  {
-    char buf[64];
-    std::snprintf(buf, sizeof(buf), "%.*g", digits, x);
-    return buf;
-  }
-
-  void checkSize(Eigen::Index size, Eigen::Index expected, const char * name)
-  {
-    if (size != expected)
-    {
-      std::ostringstream msg;
-      msg << name << ": shape (" << size << ",) but expected (" << expected << ",)";
-      throw std::invalid_argument(msg.str());
-    }
-  }
-
   pinocchio::Model
   buildInvertedModel(const std::string & xml, const Eigen::Ref<const RowMatrixXd> & inertias)
   {
@@ -57,8 +37,7 @@ namespace ffadapt
     {
       const auto row = inertias.row(j);
       const pinocchio::Symmetric3 I(row(4), row(5), row(6), row(7), row(8), row(9));
-      model.inertias[(size_t)j] =
-        pinocchio::Inertia(row(0), Vector3d(row(1), row(2), row(3)), I);
+      model.inertias[(size_t)j] = pinocchio::Inertia(row(0), Vector3d(row(1), row(2), row(3)), I);
     }
     model.gravity.setZero(); // in orbit
     return model;

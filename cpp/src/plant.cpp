@@ -3,6 +3,7 @@
 //
 
 #include "ffadapt/plant.hpp"
+#include "ffadapt/timing.hpp"
 
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/centroidal.hpp>
@@ -10,10 +11,6 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
-
-#include <algorithm>
-#include <chrono>
-#include <vector>
 
 namespace ffadapt
 {
@@ -29,7 +26,8 @@ namespace ffadapt
     }
   } // namespace
 
-  Vector6d worldAligned(const Eigen::Ref<const Vector7d> & pose, const Eigen::Ref<const Vector6d> & twist)
+  Vector6d
+  worldAligned(const Eigen::Ref<const Vector7d> & pose, const Eigen::Ref<const Vector6d> & twist)
   {
     Eigen::Quaterniond quat(pose[6], pose[3], pose[4], pose[5]);
     quat.normalize();
@@ -40,7 +38,9 @@ namespace ffadapt
   }
 
   Plant::Plant(
-    const pinocchio::Model & model, const std::string & base_frame, const Eigen::Matrix4d & base_offset)
+    const pinocchio::Model & model,
+    const std::string & base_frame,
+    const Eigen::Matrix4d & base_offset)
   : model_(model)
   , data_(model)
   , kin_data_(model)
@@ -50,7 +50,8 @@ namespace ffadapt
     base_frame_ = model_.getFrameId(base_frame);
     if (!base_offset.allFinite())
       throw std::invalid_argument("base_offset: non-finite entry");
-    base_offset_ = pinocchio::SE3(base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
+    base_offset_ =
+      pinocchio::SE3(base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
     tau_full_.setZero(model_.nv);
     q_.setZero(model_.nq);
     v_.setZero(model_.nv);
@@ -72,7 +73,8 @@ namespace ffadapt
   }
 
   void Plant::integrate(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & theta,
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & theta,
     Eigen::Ref<VectorXd> q_out) const
   {
     // pinocchio::integrate's arithmetic without its joint visitor: the free flyer on SE(3),
@@ -91,8 +93,10 @@ namespace ffadapt
   }
 
   void Plant::toBase(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-    Eigen::Ref<VectorXd> q_base, Eigen::Ref<VectorXd> v_base)
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    Eigen::Ref<VectorXd> q_base,
+    Eigen::Ref<VectorXd> v_base)
   {
     const int n = model_.nv - 6;
     pinocchio::forwardKinematics(model_, kin_data_, q, v);
@@ -115,7 +119,8 @@ namespace ffadapt
     return H_;
   }
 
-  Vector6d Plant::worldMomentum(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v)
+  Vector6d
+  Plant::worldMomentum(const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v)
   {
     pinocchio::computeCentroidalMomentum(model_, data_, q, v); // also the centre of mass
     const pinocchio::Force & h = data_.hg; // about the centre of mass, world-aligned
@@ -126,8 +131,11 @@ namespace ffadapt
   }
 
   double Plant::timeAba(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v,
-    const Eigen::Ref<const VectorXd> & tau_inv, int calls, int repeat)
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    const Eigen::Ref<const VectorXd> & tau_inv,
+    int calls,
+    int repeat)
   {
     checkSize(q.size(), model_.nq, "q");
     checkSize(v.size(), model_.nv, "v");
@@ -136,17 +144,7 @@ namespace ffadapt
     const VectorXd qv = q, vv = v; // as aba() calls it
     VectorXd tau = VectorXd::Zero(model_.nv);
     tau.tail(model_.nv - 6) = tau_inv;
-    std::vector<double> samples;
-    for (int r = 0; r < std::max(1, repeat); ++r)
-    {
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int c = 0; c < std::max(1, calls); ++c)
-        pinocchio::aba(model_, data, qv, vv, tau);
-      const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
-      samples.push_back(dt.count() / std::max(1, calls));
-    }
-    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
-    return samples[samples.size() / 2];
+    return medianTime([&]() { pinocchio::aba(model_, data, qv, vv, tau); }, calls, repeat);
   }
 
 } // namespace ffadapt

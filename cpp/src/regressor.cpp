@@ -3,14 +3,12 @@
 //
 
 #include "ffadapt/regressor.hpp"
+#include "ffadapt/timing.hpp"
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
-
-#include <algorithm>
-#include <chrono>
 
 namespace ffadapt
 {
@@ -81,7 +79,8 @@ namespace ffadapt
         v_k_[k] = v_.head<6>();
         continue;
       }
-      pinocchio::getJointJacobian(model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
+      pinocchio::getJointJacobian(
+        model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, J_[k]);
       pinocchio::getJointJacobianTimeVariation(
         model_, data_, (pinocchio::JointIndex)jid, pinocchio::LOCAL, dJ_[k]);
       v_k_[k].noalias() = J_[k].lazyProduct(v_); // 6 x nv: no GEMV dispatch
@@ -138,7 +137,8 @@ namespace ffadapt
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       // Phi_k M_k a_k, never forming Phi_k M_k
-      const Vector10d pi = bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
+      const Vector10d pi =
+        bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
       const Vector6d f = Phi_[k] * pi;
       if (bodies_[k].joint_id == 1)
         out.head<6>() += f;
@@ -153,9 +153,11 @@ namespace ffadapt
     checkSize(u.size(), nv_, "u");
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector6d Ju = bodies_[k].joint_id == 1 ? Vector6d(u.head<6>()) : Vector6d(J_[k].lazyProduct(u));
+      const Vector6d Ju =
+        bodies_[k].joint_id == 1 ? Vector6d(u.head<6>()) : Vector6d(J_[k].lazyProduct(u));
       const Vector10d PhiT_Ju = Phi_[k].transpose() * Ju;
-      out.segment<10>(10 * Eigen::Index(k)).noalias() = bodies_[k].M.transpose().lazyProduct(PhiT_Ju);
+      out.segment<10>(10 * Eigen::Index(k)).noalias() =
+        bodies_[k].M.transpose().lazyProduct(PhiT_Ju);
     }
   }
 
@@ -166,7 +168,8 @@ namespace ffadapt
     bool mirrored = false;
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
-      const Vector10d pi = bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
+      const Vector10d pi =
+        bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
       const Matrix6d I = spatialInertiaMatrix(pi);
       if (bodies_[k].joint_id == 1)
         out.topLeftCorner<6, 6>() += I; // J = [I 0]
@@ -201,34 +204,30 @@ namespace ffadapt
   }
 
   double Regressor::timeFloor(
-    const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v, int calls, int repeat)
+    const Eigen::Ref<const VectorXd> & q,
+    const Eigen::Ref<const VectorXd> & v,
+    int calls,
+    int repeat)
   {
     checkSize(q.size(), model_.nq, "q");
     checkSize(v.size(), nv_, "v");
     pinocchio::Data data(model_);
     const VectorXd qv = q, vv = v; // as update() calls them
     Matrix6Xd J = Matrix6Xd::Zero(6, nv_), dJ = Matrix6Xd::Zero(6, nv_);
-    std::vector<double> samples;
-    for (int r = 0; r < std::max(1, repeat); ++r)
-    {
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int c = 0; c < std::max(1, calls); ++c)
-      {
+    return medianTime(
+      [&]() {
         pinocchio::crba(model_, data, qv);
         pinocchio::computeCoriolisMatrix(model_, data, qv, vv);
         for (const UncertainBody & b : bodies_)
           if (b.joint_id != 1)
           {
-            pinocchio::getJointJacobian(model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, J);
+            pinocchio::getJointJacobian(
+              model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, J);
             pinocchio::getJointJacobianTimeVariation(
               model_, data, (pinocchio::JointIndex)b.joint_id, pinocchio::LOCAL, dJ);
           }
-      }
-      const std::chrono::duration<double> dt = std::chrono::steady_clock::now() - t0;
-      samples.push_back(dt.count() / std::max(1, calls));
-    }
-    std::nth_element(samples.begin(), samples.begin() + samples.size() / 2, samples.end());
-    return samples[samples.size() / 2];
+      },
+      calls, repeat);
   }
 
 } // namespace ffadapt
