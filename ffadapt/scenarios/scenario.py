@@ -35,19 +35,32 @@ from ..validation import check_type, check_vector, real
 RUN_LABELS = ("adaptive", "acceleration_based", "non_adaptive")
 
 
-def planned_parameters(a_true: np.ndarray, true_base_ratio: float = 0.8) -> np.ndarray:
-    """The §IV planned model (the controller's initial estimate) from the true parameters.
+def planned_parameters(
+    a_true: np.ndarray, true_base_ratio: float = 0.8, target_ratio: float = 0.0
+) -> np.ndarray:
+    """A planned model (the controller's initial estimate) from the true parameters.
 
-    Target parameters zero; base mass and inertia (about its centre of mass) the true ones
-    divided by ``true_base_ratio`` (the real base is "0.8 times smaller" than the planned one),
-    centre of mass at the base's geometric centre (its link origin). For the paper's chaser
-    (true base 134.4 kg) that is Table III: 168 kg, diag(21.6, 24.0, 26.4) kg m^2.
+    Base mass and inertia (about its centre of mass) the true ones divided by
+    ``true_base_ratio``, target mass and inertia the true ones times ``target_ratio``, both
+    centres of mass at the geometric centres (the link origins). The defaults are §IV's: the
+    real base "0.8 times smaller" than the planned one and no target in the planned model —
+    for the paper's chaser (true base 134.4 kg) Table III's base, 168 kg,
+    diag(21.6, 24.0, 26.4) kg m^2. ``true_base_ratio=1.25, target_ratio=2.0`` is a planned
+    model on the other side of the truth: base 107.5 kg, target 280 kg.
     """
+    true_base_ratio = real(true_base_ratio, "true_base_ratio")
+    target_ratio = real(target_ratio, "target_ratio")
     if not (np.isfinite(true_base_ratio) and true_base_ratio > 0):
         raise ConfigError(f"true_base_ratio must be a positive number, got {true_base_ratio}")
+    if not (np.isfinite(target_ratio) and target_ratio >= 0):
+        raise ConfigError(f"target_ratio must be a number >= 0, got {target_ratio}")
     m, _, Ic = dynamic_to_physical(a_true[:10])
     base = physical_to_dynamic(m / true_base_ratio, np.zeros(3), Ic / true_base_ratio)
-    return np.concatenate([base, np.zeros(10)])
+    if target_ratio == 0.0:
+        return np.concatenate([base, np.zeros(10)])
+    mt, _, It = dynamic_to_physical(a_true[10:])
+    target = physical_to_dynamic(target_ratio * mt, np.zeros(3), target_ratio * It)
+    return np.concatenate([base, target])
 
 
 @dataclass(frozen=True)

@@ -340,7 +340,6 @@ class CompiledSimulator:
             simulator_settings(robot, settings, Gamma, self.a_true),
             list(self.keys.items()),
         )
-        self._sim = self.core_simulator  # the name ffadapt.studies.bench reads
 
     def run(
         self,

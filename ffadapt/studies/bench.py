@@ -299,7 +299,7 @@ def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[
         mode: CompiledSimulator(case.robot, case.plant, case.controller, case.trajectory,
                                 RunSettings(dt=1e-3, duration=1e-3, mode=mode,
                                             control_rate=1000.0 if mode == "sampled" else None),
-                                )._sim
+                                ).core_simulator
         for mode in (("continuous", "sampled") if with_sampled else ("continuous",))
     }  # fmt: skip
     out: dict[str, Callable[[int], float]] = {
