@@ -4,7 +4,9 @@ A controller returns a torque command ``τ_c`` per control sample. An
 :class:`ActuatorModel` makes of it the torque the joints apply:
 
 1. saturation at each joint's effort limit of the URDF, ``τ_s = clip(τ_c, -e, e)``;
-2. white noise per sample, ``τ_n = τ_s + σ_τ N(0, I)`` (seeded, deterministic), and
+2. white noise per sample, ``τ_n = τ_s + σ_τ N(0, I)`` (seeded, deterministic: one row of
+   ``n`` numbers per sample of a :class:`~ffadapt.sim.noise.NoiseStream`, which the compiled
+   core reads too), and
 3. a first-order lag of time constant ``T``: ``τ̇ = (τ_n - τ) / T``, solved exactly over the
    control period for the held command, ``τ(t_k + s) = τ_n + (τ(t_k) - τ_n) e^{-s/T}`` (the
    plant's RK4 stages evaluate it at their own times; ``T = 0``: no lag, ``τ = τ_n``).
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ConfigError
+from .noise import NoiseStream
 
 
 @dataclass(frozen=True)
@@ -90,12 +93,14 @@ class Actuators:
         self.effort = np.asarray(effort, dtype=float)
         if self.effort.ndim != 1 or np.any(~(self.effort > 0)):
             raise ConfigError(f"actuator effort limits {self.effort!r}: expected positive numbers")
+        #: the run's noise, a row of n numbers per control sample
+        self.stream = NoiseStream(model.seed, self.effort.size)
         self.reset()
 
     def reset(self) -> None:
-        """Start a new run: applied torque zero, counters zero, the seed's first draw."""
+        """Start a new run: applied torque zero, counters zero, the stream's first row."""
         n = self.effort.size
-        self._rng = np.random.default_rng(self.model.seed)
+        self.stream.reset()
         self.saturated_samples = 0
         self.saturated_per_joint = np.zeros(n, dtype=int)
         self._applied = np.zeros(n)  # τ at the start of the current sample
@@ -112,7 +117,7 @@ class Actuators:
             self._applied = self.applied(t)  # the lag's state where the last sample left it
         tau = self.count(tau)
         # drawn at every sample, also with zero noise, for a sequence that the level only scales
-        noise = self._rng.standard_normal(tau.size)
+        noise = self.stream.next()
         self._target = tau + self.model.torque_noise * noise
         self._t0 = t
         if self.model.lag == 0.0:

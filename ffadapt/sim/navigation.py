@@ -56,10 +56,11 @@ attitude correction    1 s           the gyro carries the attitude between frame
 latency (gyro, joints) 1 period      sampling to use
 =====================  ============  ====================================================
 
-Seeded and deterministic: the noise comes from ``numpy.random.default_rng(seed)`` in a fixed
-order per control sample (vision position, vision attitude, gyro, gyro bias increment,
-joint angles), drawn at every sample whatever the levels, so that one level does not change
-the others' noise.
+Seeded and deterministic: the noise is one row per control sample of a
+:class:`~ffadapt.sim.noise.NoiseStream` of the seed (vision position, vision attitude, gyro,
+gyro bias increment, 3 numbers each, then the joint angles: :func:`noise_layout`), drawn at
+every sample whatever the levels, so that one level does not change the others' noise; the
+compiled core reads the same stream.
 """  # noqa: D205
 
 from __future__ import annotations
@@ -75,7 +76,24 @@ from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import real
+from .noise import NoiseStream
 from .sensors import Sensors
+
+
+def noise_layout(n: int) -> dict[str, slice]:
+    """Which numbers of a sample's noise row are which noise, for ``n`` joints.
+
+    Vision position, vision attitude, gyro noise, gyro bias increment (3 each), joint angles
+    (``n``): ``12 + n`` numbers.
+    """
+    sizes = (("vision_position", 3), ("vision_attitude", 3), ("gyro_noise", 3),
+             ("gyro_bias", 3), ("joint_angle", n))  # fmt: skip
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
 
 #: noise levels (scaled by :meth:`ServicerSensors.scaled`); the other fields are rates,
 #: latencies, quantisation and filter settings
@@ -214,28 +232,34 @@ class ServicerSensorModel:
         self.sensors = sensors
         self.dt = float(control_period)
         self.seed = int(seed)
+        #: control periods between frames, and from a frame's exposure to its use
         self.frame_every = max(1, round(1.0 / (sensors.vision_rate * self.dt)))
         self.frame_latency = round(sensors.vision_latency / self.dt)
         frame_period = self.frame_every * self.dt
-        self._gain_attitude = 1.0 - math.exp(-frame_period / sensors.attitude_time_constant)
+        #: the attitude's correction per frame
+        self.gain_attitude = 1.0 - math.exp(-frame_period / sensors.attitude_time_constant)
         theta = math.exp(-frame_period / sensors.position_time_constant)
-        # critically damped alpha-beta tracker (both poles at theta)
-        self._alpha, self._beta = 1.0 - theta**2, (1.0 - theta) ** 2 / frame_period
+        #: the critically damped alpha-beta tracker's gains (both poles at theta)
+        self.alpha, self.beta = 1.0 - theta**2, (1.0 - theta) ** 2 / frame_period
         from scipy import signal  # 1 s to import: only where a servicer's sensors run
 
         self._signal = signal
-        self._sos = signal.butter(
+        #: the joint-rate filter, (1, 6) second-order section
+        self.sos = signal.butter(
             2, sensors.joint_rate_cutoff, btype="low", fs=1.0 / self.dt, output="sos"
         )
+        self.layout = noise_layout(robot.n)
+        #: the run's noise, a row per sample
+        self.stream = NoiseStream(self.seed, 12 + robot.n)
         self._q_base = np.zeros(robot.base_model.nq)
         self._q_base[6] = 1.0
         self._v_base = np.zeros(robot.base_model.nv)
         self.reset()
 
     def reset(self) -> None:
-        """Start a new run: no frame yet, zero biases, filters at rest, the seed's first draw."""
+        """Start a new run: no frame yet, zero biases, filters at rest, the stream's first row."""
         n = self.robot.n
-        self._rng = np.random.default_rng(self.seed)
+        self.stream.reset()
         self._k = 0
         self._bias = np.zeros(3)
         self._raw: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.sensors.latency + 1)
@@ -244,7 +268,7 @@ class ServicerSensorModel:
         depth = self.frame_latency + self.sensors.latency + 2
         self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=depth)
         self._phi_prev: np.ndarray | None = None
-        self._zi = np.zeros((self._sos.shape[0], 2, n))
+        self._zi = np.zeros((self.sos.shape[0], 2, n))
         self._p = np.zeros(3)
         self._v = np.zeros(3)
         self._R = np.eye(3)
@@ -253,9 +277,10 @@ class ServicerSensorModel:
     # ------------------------------------------------------------------ sampling
     def _sample(self, q: np.ndarray, v: np.ndarray) -> None:
         """Draw this sample's noise and record the raw readings (and a frame, when due)."""
-        s, rng, robot, n = self.sensors, self._rng, self.robot, self.robot.n
-        n_p, n_th, n_w, n_b = (rng.standard_normal(3) for _ in range(4))
-        n_phi = rng.standard_normal(n)
+        s, robot = self.sensors, self.robot
+        row, at = self.stream.next(), self.layout
+        n_p, n_th = row[at["vision_position"]], row[at["vision_attitude"]]
+        n_w, n_b, n_phi = row[at["gyro_noise"]], row[at["gyro_bias"]], row[at["joint_angle"]]
         q_b, v_b = robot.to_base(q, v)
         gyro = v_b[3:6] + s.gyro_noise * n_w + self._bias
         self._bias = self._bias + s.gyro_bias * math.sqrt(self.dt) * n_b
@@ -280,7 +305,7 @@ class ServicerSensorModel:
         # joint rates: the encoder angles differenced and low-passed
         diff = np.zeros(robot.n) if self._phi_prev is None else (phi - self._phi_prev) / dt
         self._phi_prev = phi
-        dphi, self._zi = self._signal.sosfilt(self._sos, diff[None, :], axis=0, zi=self._zi)
+        dphi, self._zi = self._signal.sosfilt(self.sos, diff[None, :], axis=0, zi=self._zi)
         dphi = dphi[0]
         # end-effector angular velocity (LOCAL) from the base's through the arm's kinematics
         self._q_base[7:] = phi
@@ -299,9 +324,9 @@ class ServicerSensorModel:
             back = self._k - k_frame  # samples since the frame was taken
             p_then, R_then = self._history[max(0, len(self._history) - 1 - back)]
             r = position - p_then
-            self._p = self._p + self._alpha * r
-            self._v = self._v + self._beta * r
-            self._R = self._R @ pin.exp3(self._gain_attitude * pin.log3(R_then.T @ rotation))
+            self._p = self._p + self.alpha * r
+            self._v = self._v + self.beta * r
+            self._R = self._R @ pin.exp3(self.gain_attitude * pin.log3(R_then.T @ rotation))
             self._history[-1] = (self._p.copy(), self._R.copy())
         self._k += 1
         pose = pin.SE3ToXYZQUAT(pin.SE3(self._R, self._p))

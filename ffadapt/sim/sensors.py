@@ -18,9 +18,10 @@ sample ``k`` (control period ``Δ``):
   measurement taken at sample ``k - latency`` (before the first ``latency`` samples it gets
   the first measurement, as a sensor holds its output at start-up).
 
-Seeded and deterministic: the draws come from ``numpy.random.default_rng(seed)`` in a fixed
-order (per sample: position, attitude, linear and angular velocity, joint angles, joint
-rates, then the bias increments).
+Seeded and deterministic: the draws are one row per sample of a
+:class:`~ffadapt.sim.noise.NoiseStream` of the seed, in the layout :func:`noise_layout`
+(position, attitude, linear and angular velocity, joint angles, joint rates, then the bias
+increments), which the compiled core reads too.
 
 Default levels (:meth:`SensorNoise.servicer`) are typical of the sensors of an on-orbit
 servicer; they are representative figures of each sensor class, not one product's datasheet
@@ -61,6 +62,24 @@ import pinocchio as pin
 from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
+from .noise import NoiseStream
+
+
+def noise_layout(n: int) -> dict[str, slice]:
+    """Which numbers of a sample's noise row are which noise, for ``n`` joints.
+
+    Position, attitude, linear and angular velocity (3 each), joint angles and joint rates
+    (``n`` each), the angular velocity's bias increment (3) and the joint rates' (``n``):
+    ``15 + 3 n`` numbers.
+    """
+    sizes = (("ee_position", 3), ("ee_attitude", 3), ("ee_linear_velocity", 3),
+             ("ee_angular_velocity", 3), ("joint_angle", n), ("joint_rate", n),
+             ("ee_angular_velocity_bias", 3), ("joint_rate_bias", n))  # fmt: skip
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
 
 
 class MeasurementModel(Protocol):
@@ -212,12 +231,15 @@ class SensorModel:
         self.noise = noise
         self.control_period = float(control_period)
         self.seed = int(seed)
+        self.layout = noise_layout(robot.n)
+        #: the run's noise, a row per sample
+        self.stream = NoiseStream(self.seed, 15 + 3 * robot.n)
         self.reset()
 
     def reset(self) -> None:
-        """Start a new run: zero biases, empty latency buffer, the seed's first draw."""
+        """Start a new run: zero biases, empty latency buffer, the stream's first row."""
         n = self.robot.n
-        self._rng = np.random.default_rng(self.seed)
+        self.stream.reset()
         self._bias_w = np.zeros(3)
         self._bias_dphi = np.zeros(n)
         self._queue: deque[Measurement] = deque(maxlen=self.noise.latency + 1)
@@ -233,12 +255,14 @@ class SensorModel:
         return self._queue[0]
 
     def _sample(self, t: float, q: np.ndarray, v: np.ndarray) -> Measurement:
-        nz, rng, n, robot = self.noise, self._rng, self.robot.n, self.robot
-        # draws in a fixed order, also where a level is zero, so that one level does not
-        # change the others' noise
-        n_r, n_th, n_v, n_w = (rng.standard_normal(3) for _ in range(4))
-        n_phi, n_dphi = rng.standard_normal(n), rng.standard_normal(n)
-        db_w, db_dphi = rng.standard_normal(3), rng.standard_normal(n)
+        nz, robot = self.noise, self.robot
+        # a row per sample, also where a level is zero, so that one level does not change
+        # the others' noise
+        row, at = self.stream.next(), self.layout
+        n_r, n_th = row[at["ee_position"]], row[at["ee_attitude"]]
+        n_v, n_w = row[at["ee_linear_velocity"]], row[at["ee_angular_velocity"]]
+        n_phi, n_dphi = row[at["joint_angle"]], row[at["joint_rate"]]
+        db_w, db_dphi = row[at["ee_angular_velocity_bias"]], row[at["joint_rate_bias"]]
 
         M = pin.XYZQUATToSE3(q[:7])
         position = M.translation + nz.ee_position * n_r
