@@ -35,10 +35,14 @@ nanobind_add_module(_core NOMINSIZE NOSTRIP
   cpp/bindings.cpp
   cpp/src/model.cpp
   cpp/src/regressor.cpp
-  cpp/src/controller.cpp
+  cpp/src/adaptive.cpp
   cpp/src/dls.cpp
   cpp/src/trajectory.cpp
   cpp/src/plant.cpp
+  cpp/src/noise.cpp
+  cpp/src/sensors.cpp
+  cpp/src/navigation.cpp
+  cpp/src/actuators.cpp
   cpp/src/recorder.cpp
   cpp/src/simulator.cpp)
 target_include_directories(_core PRIVATE cpp/include)

@@ -4,20 +4,26 @@
 // Maps the core's classes to ffadapt._core and its errors to ffadapt's exceptions:
 // SingularityError -> ffadapt.exceptions.SingularityError, StateError ("name: problem") ->
 // ffadapt.exceptions.StateError, other std::invalid_argument -> ConfigError, any other C++
-// exception -> CoreError; each with a one-line message.
+// exception -> CoreError; each with a one-line message. Here too: the Python controller that
+// the closed loop calls back (PythonController), and the noise streams the Python side draws.
 //
 
+#include "ffadapt/adaptive.hpp"
 #include "ffadapt/model.hpp"
+#include "ffadapt/navigation.hpp"
 #include "ffadapt/simulator.hpp"
 
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
 #include <nanobind/stl/function.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <memory>
 #include <optional>
 
 namespace nb = nanobind;
@@ -123,6 +129,205 @@ namespace ffadapt
       return mode == Mode::Continuous ? "continuous" : "sampled";
     }
 
+    /// A 1-D float64 array of any stride, as a Python callback returns it.
+    typedef nb::ndarray<const double, nb::ndim<1>, nb::device::cpu> CArray1;
+    /// A writable contiguous float64 buffer that the Python side allocated.
+    typedef nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu> Buffer;
+
+    /// out = the array (size checked), strided reads.
+    void copyArray(const CArray1 & a, Eigen::Ref<VectorXd> out, const char * what)
+    {
+      if (Eigen::Index(a.shape(0)) != out.size())
+        throw std::runtime_error(
+          std::string(what) + ": " + std::to_string(a.shape(0)) + " entries but "
+          + std::to_string(out.size()) + " expected");
+      const auto view = a.view();
+      for (Eigen::Index i = 0; i < out.size(); ++i)
+        out[i] = view(size_t(i));
+    }
+
+    Buffer buffer(const nb::object & owner, const char * name, Eigen::Index size)
+    {
+      Buffer b = nb::cast<Buffer>(owner.attr(name));
+      if (Eigen::Index(b.shape(0)) != size)
+        throw std::invalid_argument(
+          std::string(name) + ": " + std::to_string(b.shape(0)) + " entries but "
+          + std::to_string(size) + " expected");
+      return b;
+    }
+
+    void fill(Buffer & b, const double * data, Eigen::Index size)
+    {
+      std::copy(data, data + size, b.data());
+    }
+
+    ///
+    /// A Python ffadapt.control.Controller on the compiled plant: the calls of the Controller
+    /// interface go to the methods of ``glue`` (ffadapt.sim.compiled.PythonControl), which
+    /// calls the user's controller with its one Measurement and Reference of the run, whose
+    /// arrays are read-only views of the buffers written here (q_buffer, v_buffer,
+    /// pose_buffer, twist_buffer, accel_buffer, state_buffer), and checks what it returns as
+    /// the Python loop does. A contract breach comes back as the Python loop's _Stop (its
+    /// ``reason`` and message), Ctrl-C as KeyboardInterrupt; anything else propagates.
+    ///
+    class PythonController : public Controller
+    {
+    public:
+      PythonController(nb::object glue, int nq, int nv, int p)
+      : glue_(glue)
+      , nq_(nq)
+      , nv_(nv)
+      , p_(p)
+      , q_(buffer(glue, "q_buffer", nq))
+      , v_(buffer(glue, "v_buffer", nv))
+      , pose_(buffer(glue, "pose_buffer", 7))
+      , twist_(buffer(glue, "twist_buffer", 6))
+      , accel_(buffer(glue, "accel_buffer", 6))
+      , start_(glue.attr("start"))
+      , compute_(glue.attr("compute"))
+      , estimate_(glue.attr("estimate"))
+      , stop_(glue.attr("Stop"))
+      {
+        if (p < 0)
+          throw std::invalid_argument("parameter count must be >= 0");
+      }
+
+      int parameterCount() const override
+      {
+        return p_;
+      }
+
+      bool needsPython() const override
+      {
+        return true;
+      }
+
+      void initialState(const Measurement & m, const Reference & ref, VectorXd & state) override
+      {
+        nb::gil_scoped_acquire gil;
+        load(m, ref);
+        const CArray1 x = nb::cast<CArray1>(call([&]() { return start_(m.t); }));
+        state.resize(Eigen::Index(x.shape(0)));
+        copyArray(x, state, "initial state");
+        state_ = buffer(glue_, "state_buffer", state.size());
+      }
+
+      void compute(
+        double t,
+        const Measurement & m,
+        const Reference & ref,
+        const Eigen::Ref<const VectorXd> & state,
+        ControlOutput & out) override
+      {
+        nb::gil_scoped_acquire gil;
+        load(m, ref);
+        checkState(state);
+        fill(state_, state.data(), state.size());
+        const nb::tuple r = nb::cast<nb::tuple>(call([&]() { return compute_(t, m.t); }));
+        const CArray1 tau = nb::cast<CArray1>(r[0]), xdot = nb::cast<CArray1>(r[1]);
+        out.tau.resize(nv_ - 6);
+        copyArray(tau, out.tau, "tau");
+        out.state_derivative.resize(state.size());
+        copyArray(xdot, out.state_derivative, "state_derivative");
+        if (r[2].is_none())
+          out.reference_velocity.resize(0);
+        else
+        {
+          const CArray1 v_r = nb::cast<CArray1>(r[2]);
+          out.reference_velocity.resize(Eigen::Index(v_r.shape(0)));
+          copyArray(v_r, out.reference_velocity, "reference_velocity");
+        }
+      }
+
+      void parameterEstimate(
+        double t, const Eigen::Ref<const VectorXd> & state, Eigen::Ref<VectorXd> a_hat) override
+      {
+        nb::gil_scoped_acquire gil;
+        checkState(state);
+        fill(state_, state.data(), state.size());
+        const nb::object a = call([&]() { return estimate_(t); });
+        if (a.is_none())
+        {
+          a_hat.setConstant(std::numeric_limits<double>::quiet_NaN());
+          return;
+        }
+        copyArray(nb::cast<CArray1>(a), a_hat, "parameter_estimate");
+      }
+
+    private:
+      /// The state's buffer is the one initialState sized (a call before it is refused).
+      void checkState(const Eigen::Ref<const VectorXd> & state) const
+      {
+        if (!state_.is_valid())
+          throw std::logic_error("the Python controller was called before its initial state");
+        if (Eigen::Index(state_.shape(0)) != state.size())
+          throw std::logic_error(
+            "the Python controller's state has " + std::to_string(state.size())
+            + " entries, its initial state " + std::to_string(state_.shape(0)));
+      }
+
+      void load(const Measurement & m, const Reference & ref)
+      {
+        if (m.q.size() != nq_ || m.v.size() != nv_)
+          throw std::logic_error("measurement of the wrong size");
+        fill(q_, m.q.data(), nq_);
+        fill(v_, m.v.data(), nv_);
+        fill(pose_, ref.pose.data(), 7);
+        fill(twist_, ref.twist.data(), 6);
+        fill(accel_, ref.accel.data(), 6);
+      }
+
+      /// The glue's call; its _Stop as a Stop, KeyboardInterrupt as an interruption, any
+      /// other Python error propagated as it is.
+      template<typename Call>
+      nb::object call(Call && f)
+      {
+        try
+        {
+          return f();
+        }
+        catch (nb::python_error & e)
+        {
+          if (e.matches(stop_))
+          {
+            const std::string reason = nb::cast<std::string>(e.value().attr("reason"));
+            const std::string message = nb::cast<std::string>(nb::str(e.value()));
+            throw Stop(reason, message);
+          }
+          if (e.matches(PyExc_KeyboardInterrupt))
+            throw Stop("interrupted", "");
+          throw Propagate(std::current_exception());
+        }
+      }
+
+      nb::object glue_;
+      int nq_, nv_, p_;
+      Buffer q_, v_, pose_, twist_, accel_, state_;
+      nb::object start_, compute_, estimate_, stop_;
+    };
+
+    /// A noise stream whose blocks come from a Python ffadapt.sim.noise.NoiseStream (its
+    /// block() and reset()).
+    std::shared_ptr<NoiseStream> pythonStream(const nb::object & stream)
+    {
+      const int width = nb::cast<int>(stream.attr("width"));
+      const int rows = nb::cast<int>(stream.attr("block_rows"));
+      nb::object block = stream.attr("block"), reset = stream.attr("reset");
+      auto draw = [block](RowMatrixXd & out) {
+        nb::gil_scoped_acquire gil;
+        typedef nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu> Block;
+        const Block b = nb::cast<Block>(block());
+        if (Eigen::Index(b.shape(0)) != out.rows() || Eigen::Index(b.shape(1)) != out.cols())
+          throw std::runtime_error("noise stream: a block of the wrong shape");
+        std::copy(b.data(), b.data() + out.size(), out.data());
+      };
+      auto restart = [reset]() {
+        nb::gil_scoped_acquire gil;
+        reset();
+      };
+      return std::make_shared<NoiseStream>(width, rows, draw, restart);
+    }
+
     /// A run as Python sees it: the rows by run-file key, and why the run stopped early.
     struct RunOutput
     {
@@ -131,6 +336,7 @@ namespace ffadapt
       std::string message, stop_reason;
       long steps;
       double wall_time;
+      nb::object saturated_samples, saturated_per_joint; // None without actuators
     };
 
     /// The filled rows of each column: (rows,) for a number a row, (rows, width) otherwise.
@@ -248,7 +454,10 @@ NB_MODULE(_core, m)
       "centering_weight", &ControllerSettings::centering_weight,
       "(n,) 1 / half-range^2 [1/rad^2], inverted chain's order.");
 
-  nb::class_<AdaptiveController>(
+  nb::class_<Controller>(
+    m, "Controller", "A controller the closed loop calls (ffadapt.control.Controller).");
+
+  nb::class_<AdaptiveController, Controller>(
     m, "AdaptiveController", "Eqs. (9)-(14) (ffadapt.control.adaptive.AdaptiveController).")
     .def(nb::init<const Regressor &, const ControllerSettings &>(), "regressor"_a, "settings"_a)
     .def("state_size", &AdaptiveController::stateSize)
@@ -283,15 +492,26 @@ NB_MODULE(_core, m)
       },
       "q"_a, "v"_a, "pose"_a, "twist"_a, "accel"_a, "state"_a, "calls"_a, "repeat"_a = 1);
 
+  nb::class_<PythonController, Controller>(
+    m, "PythonController",
+    "A Python ffadapt.control.Controller called back by the closed loop through glue "
+    "(ffadapt.sim.compiled.PythonControl).")
+    .def(nb::init<nb::object, int, int, int>(), "glue"_a, "nq"_a, "nv"_a, "p"_a);
+
   nb::class_<Plant>(m, "Plant", "The true plant: aba, the Lie group, recorded kinematics.")
     .def(
       "__init__",
       [](
         Plant * self, const std::string & xml, const CMat & inertias,
-        const std::string & base_frame, const Eigen::Matrix4d & base_offset) {
+        const std::string & base_frame, const Eigen::Matrix4d & base_offset,
+        const std::string & base_xml, const std::string & ee_frame) {
         new (self) Plant(buildInvertedModel(xml, inertias), base_frame, base_offset);
+        if (!base_xml.empty())
+          self->setBaseChain(buildKinematicModel(base_xml), ee_frame);
       },
-      "xml"_a, "inertias"_a, "base_frame"_a, "base_offset"_a)
+      "xml"_a, "inertias"_a, "base_frame"_a, "base_offset"_a, "base_xml"_a = "", "ee_frame"_a = "",
+      "base_xml: the base-rooted URDF (robot.urdf_xml()) and ee_frame its end-effector link, "
+      "for the servicer's navigation filter (optional).")
     .def(
       "aba",
       [](Plant & p, const CVec & q, const CVec & v, const CVec & tau_inv) {
@@ -321,6 +541,18 @@ NB_MODULE(_core, m)
       },
       "q"_a)
     .def(
+      "end_effector_twist",
+      [](Plant & p, const CVec & q_base, const CVec & v_base) {
+        checkSize(q_base.size(), p.model().nq, "q_base");
+        checkSize(v_base.size(), p.model().nv, "v_base");
+        if (!p.hasBaseChain())
+          throw std::invalid_argument("the plant was built without its base-rooted chain");
+        VectorXd out(6);
+        p.endEffectorTwist(q_base, v_base, out);
+        return out;
+      },
+      "q_base"_a, "v_base"_a)
+    .def(
       "time_aba",
       [](Plant & p, const CVec & q, const CVec & v, const CVec & tau_inv, int calls, int repeat) {
         nb::gil_scoped_release release;
@@ -340,7 +572,123 @@ NB_MODULE(_core, m)
     .def_rw("period", &CircleSettings::period, "One revolution at full rate [s].")
     .def_rw("ramp", &CircleSettings::ramp, "Ramp-up of the rate [s].")
     .def_rw("direction", &CircleSettings::direction, "+1 or -1.")
-    .def_rw("start_angle", &CircleSettings::start_angle, "θ0 [rad].");
+    .def_rw("start_angle", &CircleSettings::start_angle, "θ0 [rad].")
+    .def_rw("excited", &CircleSettings::excited, "The excitation is superposed.")
+    .def_rw("excitation", &CircleSettings::excitation, "The excitation (used if excited).");
+
+  nb::class_<Excitation>(
+    m, "Excitation", "The excitation as ffadapt.sim.trajectory.Excitation, by its field names.")
+    .def(nb::init<>())
+    .def_rw("radius_amplitude", &Excitation::radius_amplitude, "A_r [m].")
+    .def_rw("radius_frequency", &Excitation::radius_frequency, "f_r [Hz].")
+    .def_rw("orientation_amplitude", &Excitation::orientation_amplitude, "(3,) [rad].")
+    .def_rw("orientation_frequency", &Excitation::orientation_frequency, "(3,) [Hz].")
+    .def_rw("ramp", &Excitation::ramp, "Envelope duration [s].");
+
+  nb::class_<MeasurementModel>(
+    m, "MeasurementModel", "A sensor model over one run (ffadapt.sim.sensors.MeasurementModel).")
+    .def("reset", &MeasurementModel::reset)
+    .def(
+      "measure",
+      [](MeasurementModel & s, double t, const CVec & q, const CVec & v) {
+        Measurement out;
+        s.measure(t, q, v, out);
+        return nb::make_tuple(out.t, out.q, out.v);
+      },
+      "t"_a, "q"_a, "v"_a, "(t of the sample, q, v) the controller gets at sample time t.");
+
+  nb::class_<SensorNoise>(
+    m, "SensorNoise", "Noise levels by the field names of ffadapt.sim.sensors.SensorNoise.")
+    .def(nb::init<>())
+    .def_rw("ee_position", &SensorNoise::ee_position)
+    .def_rw("ee_attitude", &SensorNoise::ee_attitude)
+    .def_rw("ee_linear_velocity", &SensorNoise::ee_linear_velocity)
+    .def_rw("ee_angular_velocity", &SensorNoise::ee_angular_velocity)
+    .def_rw("ee_angular_velocity_bias", &SensorNoise::ee_angular_velocity_bias)
+    .def_rw("joint_angle", &SensorNoise::joint_angle)
+    .def_rw("joint_rate", &SensorNoise::joint_rate)
+    .def_rw("joint_rate_bias", &SensorNoise::joint_rate_bias)
+    .def_rw("encoder_counts", &SensorNoise::encoder_counts)
+    .def_rw("latency", &SensorNoise::latency);
+
+  nb::class_<SensorModel, MeasurementModel>(
+    m, "SensorModel", "White noise, bias walks, quantisation, latency (ffadapt.sim.sensors).")
+    .def(
+      "__init__",
+      [](
+        SensorModel * self, int n, const SensorNoise & levels, double control_period,
+        const nb::object & noise) {
+        new (self) SensorModel(n, levels, control_period, pythonStream(noise));
+      },
+      "n"_a, "levels"_a, "control_period"_a, "noise"_a,
+      "noise: the ffadapt.sim.noise.NoiseStream of the run (width 15 + 3 n).");
+
+  nb::class_<ServicerSensors>(
+    m, "ServicerSensors",
+    "A servicer's sensors as ffadapt.sim.navigation.ServicerSensorModel computed them.")
+    .def(nb::init<>())
+    .def_rw("vision_position", &ServicerSensors::vision_position)
+    .def_rw("vision_attitude", &ServicerSensors::vision_attitude)
+    .def_rw("gyro_noise", &ServicerSensors::gyro_noise)
+    .def_rw("gyro_bias", &ServicerSensors::gyro_bias)
+    .def_rw("joint_angle", &ServicerSensors::joint_angle)
+    .def_rw("encoder_counts", &ServicerSensors::encoder_counts)
+    .def_rw("latency", &ServicerSensors::latency)
+    .def_rw("dt", &ServicerSensors::dt, "The control period [s].")
+    .def_rw("frame_every", &ServicerSensors::frame_every)
+    .def_rw("frame_latency", &ServicerSensors::frame_latency)
+    .def_rw("gain_attitude", &ServicerSensors::gain_attitude)
+    .def_rw("alpha", &ServicerSensors::alpha)
+    .def_rw("beta", &ServicerSensors::beta)
+    .def_rw("sos", &ServicerSensors::sos, "(1, 6) the joint-rate filter's section.");
+
+  nb::class_<ServicerSensorModel, MeasurementModel>(
+    m, "ServicerSensorModel",
+    "The servicer's sensors and navigation filter (ffadapt.sim.navigation).")
+    .def(
+      "__init__",
+      [](
+        ServicerSensorModel * self, const Plant & kinematics, const ServicerSensors & settings,
+        const nb::object & noise) {
+        new (self) ServicerSensorModel(kinematics, settings, pythonStream(noise));
+      },
+      "kinematics"_a, "settings"_a, "noise"_a,
+      "kinematics: a Plant built with its base-rooted chain; noise: the run's "
+      "ffadapt.sim.noise.NoiseStream (width 12 + n).");
+
+  nb::class_<ActuatorModel>(
+    m, "ActuatorModel", "Actuators by the field names of ffadapt.sim.actuators.ActuatorModel.")
+    .def(nb::init<>())
+    .def_rw("saturate", &ActuatorModel::saturate)
+    .def_rw("torque_noise", &ActuatorModel::torque_noise)
+    .def_rw("lag", &ActuatorModel::lag);
+
+  nb::class_<Actuators>(m, "Actuators", "The actuators over one run (ffadapt.sim.actuators).")
+    .def(
+      "__init__",
+      [](
+        Actuators * self, const ActuatorModel & model, const CVec & effort,
+        const nb::object & noise) { new (self) Actuators(model, effort, pythonStream(noise)); },
+      "model"_a, "effort"_a, "noise"_a,
+      "effort: (n,) limits, URDF order [N m]; noise: the run's ffadapt.sim.noise.NoiseStream.")
+    .def("reset", &Actuators::reset)
+    .def(
+      "command",
+      [](Actuators & a, double t, const CVec & tau) {
+        checkSize(tau.size(), a.saturatedPerJoint().size(), "tau");
+        a.command(t, tau);
+      },
+      "t"_a, "tau"_a)
+    .def(
+      "applied",
+      [](const Actuators & a, double t) {
+        VectorXd out(a.saturatedPerJoint().size());
+        a.applied(t, out);
+        return out;
+      },
+      "t"_a)
+    .def_prop_ro("saturated_samples", &Actuators::saturatedSamples)
+    .def_prop_ro("saturated_per_joint", [](const Actuators & a) { return a.saturatedPerJoint(); });
 
   nb::class_<InclinedCircle>(
     m, "InclinedCircle", "The inclined circle (ffadapt.sim.trajectory.InclinedCircle).")
@@ -381,16 +729,26 @@ NB_MODULE(_core, m)
     .def_ro("message", &RunOutput::message, "Why the run stopped early ('' if complete).")
     .def_ro("stop_reason", &RunOutput::stop_reason, "The category of the message.")
     .def_ro("steps", &RunOutput::steps, "Integration steps taken.")
-    .def_ro("wall_time", &RunOutput::wall_time, "[s].");
+    .def_ro("wall_time", &RunOutput::wall_time, "[s].")
+    .def_ro(
+      "saturated_samples", &RunOutput::saturated_samples,
+      "Control samples with a clipped command (None without actuators).")
+    .def_ro(
+      "saturated_per_joint", &RunOutput::saturated_per_joint,
+      "The same per joint, URDF order (None without actuators).");
 
   nb::class_<Simulator>(m, "Simulator", "The closed loop (ffadapt.sim.loop.Simulator).")
     .def(
       nb::init<
-        const Plant &, const AdaptiveController &, const InclinedCircle &,
-        const SimulatorSettings &, const RowShapes &>(),
+        const Plant &, Controller &, const InclinedCircle &, const SimulatorSettings &,
+        const RowShapes &, MeasurementModel *, Actuators *>(),
       "plant"_a, "controller"_a, "trajectory"_a, "settings"_a, "keys"_a,
+      "sensors"_a.none() = nb::none(), "actuators"_a.none() = nb::none(), nb::keep_alive<1, 3>(),
+      nb::keep_alive<1, 7>(), nb::keep_alive<1, 8>(),
       "keys: the run-file keys to record and their per-row shapes (ffadapt.sim.schema."
-      "row_shapes(n, (), p).items()).")
+      "row_shapes(n, groups, p).items()); the controller, sensors and actuators are used, not "
+      "copied (one run at a time).")
+    .def_prop_ro("needs_python", &Simulator::needsPython)
     .def(
       "run",
       [](
@@ -420,12 +778,42 @@ NB_MODULE(_core, m)
           }
           return false;
         };
+        // a Python controller is called with the GIL held throughout; otherwise the run
+        // releases it (the noise streams take it for each block)
+        auto go = [&]() {
+          try
+          {
+            return sim.run(q0, v0, steps, poll, poll_every);
+          }
+          catch (const Propagate & e)
+          {
+            std::rethrow_exception(e.error);
+          }
+        };
         const RunResult r = [&]() {
+          if (sim.needsPython())
+            return go();
           nb::gil_scoped_release release;
-          return sim.run(q0, v0, steps, poll, poll_every);
+          return go();
         }();
+        nb::object samples = nb::none(), per_joint = nb::none();
+        if (r.has_actuators)
+        {
+          samples = nb::cast(r.saturated_samples);
+          nb::list joints;
+          for (Eigen::Index i = 0; i < r.saturated_per_joint.size(); ++i)
+            joints.append(r.saturated_per_joint[i]);
+          per_joint = joints;
+        }
         return RunOutput{
-          recordedArrays(r.record), r.complete, r.message, r.stop_reason, r.steps, r.wall_time};
+          recordedArrays(r.record),
+          r.complete,
+          r.message,
+          r.stop_reason,
+          r.steps,
+          r.wall_time,
+          samples,
+          per_joint};
       },
       "q0"_a, "v0"_a, "steps"_a, "progress"_a.none() = nb::none(), "poll_every"_a = 200)
     .def(
@@ -433,8 +821,20 @@ NB_MODULE(_core, m)
       [](
         Simulator & sim, const CVec & q, const CVec & v, const CVec & xc, double t0, int calls,
         int repeat) {
+        auto go = [&]() {
+          try
+          {
+            return sim.timeStep(q, v, xc, t0, calls, repeat);
+          }
+          catch (const Propagate & e)
+          {
+            std::rethrow_exception(e.error);
+          }
+        };
+        if (sim.needsPython())
+          return go();
         nb::gil_scoped_release release;
-        return sim.timeStep(q, v, xc, t0, calls, repeat);
+        return go();
       },
       "q"_a, "v"_a, "xc"_a, "t0"_a, "calls"_a, "repeat"_a = 1);
 }

@@ -1,13 +1,16 @@
 """The compiled core (``ffadapt._core``) against the Python reference.
 
-Each compiled piece is compared with its Python specification: the regressor and the
-controller at random states, then whole closed-loop runs, whose run files must agree to
-1e-9 m / rad in poses and joint angles and 1e-9 relative in parameter estimates and torques
-(the project's tolerances, docs/performance.md). Both sides do the same arithmetic in a
-different order (Eigen against numpy/LAPACK, one Householder QR against LAPACK's gels for
-the DLS inverse), so they differ by round-off, ~1e-16 relative per operation; a closed loop
-over 2 s grows that to ~1e-14 m in poses and ~1e-12 relative in torques here (measured: ``python
-tests/test_compiled.py`` prints the largest of each kind), far below the tolerance.
+Each compiled piece is compared with its Python specification: the regressor, the
+controller, the trajectory (excited or not), the sensor models and the actuators at random
+states, then whole closed-loop runs, whose run files must agree to 1e-9 m / rad in poses and
+joint angles and 1e-9 relative in parameter estimates and torques (the project's
+tolerances, docs/performance.md). Both sides do the same arithmetic in a different order
+(Eigen against numpy/LAPACK, one Householder QR against LAPACK's gels for the DLS inverse),
+so they differ by round-off, ~1e-16 relative per operation; a closed loop over 2 s grows
+that to ~1e-14 m in poses and ~1e-12 relative in torques here (measured: ``python
+tests/test_compiled.py`` prints the largest of each kind), far below the tolerance. The
+noise of the sensors and actuators is the same on both sides: the same rows of the run's
+:class:`~ffadapt.sim.noise.NoiseStream`.
 
 The agreement matrix, chosen for the suite's time budget (the Python backend costs ~0.4 ms a
 step at 1 ms, ~0.5 ms at 0.1 ms):
@@ -16,7 +19,13 @@ step at 1 ms, ~0.5 ms at 0.1 ms):
   reading, adaptive/non-adaptive, with/without the null-space term;
 * ``paper`` (every printed gain, 0.1 ms), 2 s, continuous: exact/printed x
   adaptive/non-adaptive (marked ``slow``);
-* the Panda-on-a-satellite chaser on the practical settings, 2 s, both modes.
+* the Panda-on-a-satellite chaser on the practical settings, 2 s, both modes;
+* Python controllers on the compiled plant (the README's JointPD, an AdaptiveController
+  subclass, the acceleration-based rival), both modes where they run;
+* sensing and actuation, sampled at 1 kHz, 1 s: exact, white-noise and servicer sensors x
+  ideal, saturating and noisy-lagging actuators, for the built-in controller, and the
+  servicer's sensors with saturation for each Python controller; the excited circle in both
+  modes (saturation on).
 
 Every test here skips, with the reason, where the core is not built
 (``FFADAPT_BUILD_CORE=0``).
@@ -36,8 +45,11 @@ from conftest import build_panda_chaser
 from ffadapt.cli import main
 from ffadapt.control import AdaptiveController, Measurement
 from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
-from ffadapt.scenarios import paper_scenario, practical_scenario, simulate
-from ffadapt.sim import RunSettings, compiled, row_shapes
+from ffadapt.scenarios import get_scenario, paper_scenario, practical_scenario, simulate
+from ffadapt.scenarios.catalog import PAPER_EXCITATION
+from ffadapt.sim import ActuatorModel, RunSettings, SensorNoise, compiled, row_shapes
+from ffadapt.sim.navigation import ServicerSensors
+from ffadapt.studies.bench_cases import JointPD
 
 pytestmark = pytest.mark.skipif(
     not compiled.is_available(), reason=compiled.unavailable_reason() or "core not built"
@@ -48,8 +60,50 @@ RTOL_PARAM = 1e-9  # of each parameter's scale (max |a_true| of its body, at lea
 RTOL_TAU = 1e-9  # of the largest torque of the run
 #: the keys compared and how (run-file arrays)
 POSE_KEYS = ("base_pose", "ee_pose", "phi")
+#: measured poses and joint angles (sensor models), compared as the poses [m], [rad]
+MEASURED_KEYS = ("ee_pose_measured", "phi_measured")
 #: controller options without the null-space term
 NO_NULLSPACE = {"nullspace_gain": 0.0, "centering_gain": 0.0}
+
+
+def joint_pd(sc):
+    """The README's controller, holding the scenario's start."""
+    return JointPD(sc.robot, sc.phi0)
+
+
+class AdaptiveSubclass(AdaptiveController):
+    """The paper's controller as a user's subclass: the compiled plant calls it back."""
+
+
+def adaptive_subclass(sc):
+    return AdaptiveSubclass(
+        sc.robot, sc.gains, sc.a_nominal, regressor=sc.regressor,
+        nullspace_gain=sc.nullspace_gain, centering_gain=sc.centering_gain,
+    )  # fmt: skip
+
+
+def acceleration_based(sc):
+    return sc.make_controller("acceleration_based", 1000.0)
+
+
+#: the Python controllers of the matrix, by name
+PYTHON_CONTROLLERS = {"joint_pd": joint_pd, "adaptive_subclass": adaptive_subclass,
+                      "acceleration_based": acceleration_based}  # fmt: skip
+#: the sensors of the matrix
+SENSORS = {"exact": None, "white": SensorNoise.servicer(), "servicer": ServicerSensors.servicer()}
+#: the actuators of the matrix
+ACTUATORS = {
+    "ideal": None,
+    "saturating": ActuatorModel(saturate=True),
+    "noisy_lagging": ActuatorModel(saturate=True, torque_noise=0.5, lag=2e-3, seed=3),
+}
+
+
+def sensing_scenario(sensors: str, actuators: str):
+    """``practical`` sampled at 1 kHz with the named sensors and actuators."""
+    return practical_scenario(mode="sampled", control_rate=1000.0).replace(
+        sensors=SENSORS[sensors], actuators=ACTUATORS[actuators]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -76,14 +130,25 @@ def deviations(a, b) -> dict[str, float]:
     V = np.abs(a.lyapunov - b.lyapunov) / np.maximum(np.abs(a.lyapunov), 1.0)
     out["lyapunov"] = float(np.nanmax(V)) if np.isfinite(V).any() else 0.0
     out["momentum"] = float(np.abs(a.momentum - b.momentum).max())
+    arrays_a, arrays_b = a.to_arrays(), b.to_arrays()
+    for key in ("ee_pose_measured", "phi_measured", "dphi_measured"):
+        if key in arrays_a:
+            out[key] = float(np.abs(arrays_a[key] - arrays_b[key]).max())
+    if "tau_commanded" in arrays_a:
+        x, y = arrays_a["tau_commanded"], arrays_b["tau_commanded"]
+        out["tau_commanded"] = float(np.abs(x - y).max() / max(np.abs(x).max(), 1e-12))
     return out
 
 
-def assert_runs_agree(sc, controller_options: dict, **settings) -> dict[str, float]:
-    """Simulate on both backends; same rows, same stop, run files within the tolerances."""
+def assert_runs_agree(sc, controller, **settings) -> dict[str, float]:
+    """Simulate on both backends; same rows, same stop, run files within the tolerances.
+
+    ``controller``: options of the scenario's own controller (a dict), or a function of the
+    scenario that makes one (a new one per backend).
+    """
     runs = {}
     for backend in ("python", "compiled"):
-        ctrl = sc.controller(**controller_options)
+        ctrl = controller(sc) if callable(controller) else sc.controller(**controller)
         res = simulate(sc, controller=ctrl, backend=backend, **settings)
         assert res.metadata["backend"] == backend
         runs[backend] = res
@@ -91,18 +156,24 @@ def assert_runs_agree(sc, controller_options: dict, **settings) -> dict[str, flo
     assert (a.complete, a.stop_reason, a.message, a.steps) == (
         b.complete, b.stop_reason, b.message, b.steps,
     )  # fmt: skip
+    assert (a.saturated_samples, a.saturated_per_joint) == (
+        b.saturated_samples, b.saturated_per_joint,
+    )  # fmt: skip
     ra, rb = a.run, b.run
     np.testing.assert_array_equal(ra.t, rb.t)
+    assert sorted(ra.to_arrays()) == sorted(rb.to_arrays())
     # clearance and excitation are Python's post-processing of the rows of either backend:
     # functions of the recorded states. The clearance is coal's GJK distance, converged to
     # its own tolerance (1e-6 m): states equal to 1e-12 give distances equal to ~1e-8 m; the
     # excitation is a smooth function of states and their differences
     np.testing.assert_allclose(ra.clearance, rb.clearance, rtol=0, atol=1e-6)
     np.testing.assert_allclose(ra.excitation, rb.excitation, rtol=1e-6, atol=1e-9)
-    np.testing.assert_array_equal(ra.ee_pose_des, rb.ee_pose_des)
+    np.testing.assert_allclose(ra.ee_pose_des, rb.ee_pose_des, rtol=0, atol=1e-15)
     dev = deviations(ra, rb)
-    assert max(dev[k] for k in POSE_KEYS) <= ATOL_POSE, dev
+    poses = [k for k in dev if k in POSE_KEYS or k in MEASURED_KEYS]
+    assert max(dev[k] for k in poses) <= ATOL_POSE, dev
     assert dev["tau"] <= RTOL_TAU and dev["a_hat"] <= RTOL_PARAM, dev
+    assert dev.get("tau_commanded", 0.0) <= RTOL_TAU, dev
     assert dev["lyapunov"] <= 1e-9, dev
     return dev
 
@@ -177,8 +248,12 @@ def test_controller_evaluation_agrees(practical, rng, reading, adapt, nullspace)
             )
 
 
-def test_trajectory_agrees(practical) -> None:
-    traj = practical.trajectory()
+@pytest.mark.parametrize("excited", [False, True])
+def test_trajectory_agrees(practical, excited) -> None:
+    """The circle and the excited circle: the same arithmetic (1e-15, the round-off of the
+    rotation products)."""
+    sc = practical.replace(circle={**practical.circle, "excitation": PAPER_EXCITATION})
+    traj = (sc if excited else practical).trajectory()
     core = compiled.make_trajectory(traj)
     for t in (-1.0, 0.0, 0.3, 1.999, 2.0, 7.5, 31.0):
         ref = traj(t)
@@ -213,6 +288,37 @@ def test_paper_runs_agree(reading, adapt) -> None:
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
 def test_panda_runs_agree(panda, mode) -> None:
     assert_runs_agree(panda, {"adapt": True}, duration=2.0, mode=mode)
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+@pytest.mark.parametrize("name", ["joint_pd", "adaptive_subclass"])
+def test_python_controllers_on_the_compiled_plant_agree(practical, name, mode) -> None:
+    """A Python Controller called back by the core's loop: the Python loop's run."""
+    assert_runs_agree(practical, PYTHON_CONTROLLERS[name], duration=2.0, mode=mode)
+
+
+@pytest.mark.parametrize("sensors", sorted(SENSORS))
+@pytest.mark.parametrize("actuators", sorted(ACTUATORS))
+def test_sensing_and_actuation_agree(sensors, actuators) -> None:
+    """Sensor noise, bias walks, quantisation, latency, the navigation filter, saturation,
+    torque noise and lag, sampled at 1 kHz: the same noise, the same run."""
+    sc = sensing_scenario(sensors, actuators)
+    assert_runs_agree(sc, {}, duration=1.0)
+
+
+@pytest.mark.parametrize("name", sorted(PYTHON_CONTROLLERS))
+def test_python_controllers_with_servicer_sensors_agree(name) -> None:
+    """``paper-noisy``'s sensing and saturation with each Python controller."""
+    sc = get_scenario("paper-noisy")
+    assert_runs_agree(sc, PYTHON_CONTROLLERS[name], duration=1.0)
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_excited_circle_runs_agree(mode) -> None:
+    """``paper-excited`` (saturating actuators), both modes."""
+    sc = get_scenario("paper-excited")
+    settings = {"mode": mode, "control_rate": 1000.0} if mode == "sampled" else {}
+    assert_runs_agree(sc, {}, duration=2.0, **settings)
 
 
 # --------------------------------------------------------------------------- stops
@@ -442,15 +548,12 @@ def test_auto_takes_compiled_for_the_built_in_controller(practical) -> None:
     assert res.metadata["backend"] == "compiled" and res.run.metadata["backend"] == "compiled"
 
 
-def test_a_subclass_runs_on_python_and_is_refused_by_compiled(practical) -> None:
-    class Mine(AdaptiveController):
-        pass
-
-    ctrl = Mine(practical.robot, practical.gains, practical.a_nominal,
-                regressor=practical.regressor)  # fmt: skip
-    assert simulate(practical, controller=ctrl, duration=0.05).metadata["backend"] == "python"
-    with pytest.raises(ConfigError, match="backend 'compiled' runs AdaptiveController"):
-        simulate(practical, controller=ctrl, duration=0.05, backend="compiled")
+def test_auto_takes_compiled_for_a_python_controller(practical) -> None:
+    """A user's Controller (a subclass of the paper's one included) runs on the compiled
+    plant under ``auto``, called back."""
+    for ctrl in (joint_pd(practical), adaptive_subclass(practical)):
+        res = simulate(practical, controller=ctrl, duration=0.05)
+        assert res.metadata["backend"] == "compiled", type(ctrl).__name__
 
 
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
@@ -473,35 +576,66 @@ def test_dense_and_non_uniform_gains_agree(practical, mode) -> None:
     assert_runs_agree(practical.replace(gains=gains), {}, duration=1.0, mode=mode)
 
 
-@pytest.mark.parametrize("model", ["sensors", "actuators", "excitation"])
-def test_models_the_core_lacks_are_refused_and_auto_falls_back(practical, model) -> None:
-    """Sensors, actuators and an excited circle run on Python: ``compiled`` refuses them in
-    one line, ``auto`` takes Python."""
-    from ffadapt.scenarios.catalog import PAPER_EXCITATION
-    from ffadapt.sim import ActuatorModel, SensorNoise
+@pytest.mark.parametrize("name", ["paper", "practical", "practical-fast-adaptation",
+                                  "practical-sampled", "random-target", "paper-noisy",
+                                  "paper-excited"])  # fmt: skip
+def test_every_built_in_scenario_runs_compiled(name) -> None:
+    """``auto`` takes the compiled loop for every scenario and every run of its comparison;
+    ``compiled`` refuses none."""
+    from ffadapt.scenarios.catalog import SCENARIOS
 
-    changes = {
-        "sensors": {"sensors": SensorNoise.servicer(), "mode": "sampled", "control_rate": 1e3},
-        "actuators": {"actuators": ActuatorModel(saturate=True)},
-        "excitation": {"circle": {**practical.circle, "excitation": PAPER_EXCITATION}},
-    }[model]
-    sc = practical.replace(**changes)
-    words = {"sensors": "no sensor model", "actuators": "no actuator model",
-             "excitation": "no excitation"}[model]  # fmt: skip
-    with pytest.raises(ConfigError, match=words) as info:
+    assert name in SCENARIOS and len(SCENARIOS) == 7, sorted(SCENARIOS)
+    sc = get_scenario(name)
+    for label in sc.runs:
+        ctrl = sc.make_controller(label, sc.control_rate)
+        for backend in ("auto", "compiled"):
+            res = simulate(sc, controller=ctrl, duration=0.01, backend=backend)
+            assert res.metadata["backend"] == "compiled", (label, backend)
+
+
+def test_models_the_core_lacks_are_refused_and_auto_falls_back(practical) -> None:
+    """A user's own Sensors and trajectory run on Python: ``compiled`` refuses them in one
+    line, ``auto`` takes Python."""
+    from ffadapt.sim import CompiledSimulator, Simulator
+    from ffadapt.sim.sensors import Sensors
+
+    class Mine(Sensors):
+        def model(self, robot, control_period, seed=0):
+            return SensorNoise().model(robot, control_period, seed)
+
+        def scaled(self, factor):
+            return self
+
+        def to_dict(self):
+            return {"model": "mine"}
+
+    sc = practical.replace(sensors=Mine(), mode="sampled", control_rate=1e3)
+    with pytest.raises(ConfigError, match="has no model of Mine sensors") as info:
         simulate(sc, duration=0.02, backend="compiled")
     assert "\n" not in str(info.value)
     assert simulate(sc, duration=0.02).metadata["backend"] == "python"
+    settings = RunSettings(dt=1e-3, duration=0.01)
+    circle = practical.trajectory()
+
+    def trajectory(t):
+        return circle(t)
+
+    with pytest.raises(ConfigError, match="runs an InclinedCircle, not function"):
+        CompiledSimulator(practical.robot, practical.plant_model(), practical.controller(),
+                          trajectory, settings)  # fmt: skip
+    Simulator(practical.robot, practical.plant_model(), practical.controller(), trajectory,
+              settings)  # fmt: skip
 
 
-def test_cli_compiled_refusal_writes_nothing(tmp_path: Path, capsys) -> None:
-    """paper-noisy asked of the compiled core: one line, exit code 2, no output directory."""
+def test_cli_runs_paper_noisy_compiled(tmp_path: Path) -> None:
+    """``ffadapt simulate --scenario paper-noisy --backend compiled``: its three runs
+    (the acceleration-based one a Python controller on the compiled plant)."""
     out = tmp_path / "noisy"
     assert main(["simulate", "--scenario", "paper-noisy", "--backend", "compiled",
-                 "--out", str(out), "--quiet"]) == 2  # fmt: skip
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "no sensor model" in err, err
-    assert not out.exists()
+                 "--duration", "0.05", "--out", str(out), "--quiet"]) == 0  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["backend"] == "compiled"
+    assert sorted(summary["runs"]) == ["acceleration_based", "adaptive", "non_adaptive"]
 
 
 def test_unknown_backend_is_refused(practical) -> None:
@@ -583,16 +717,27 @@ def largest_deviations() -> dict[str, float]:
 
     worst: dict[str, float] = {}
     runs = [
-        (practical_scenario(), {"reading": r, "adapt": a, **({} if ns else NO_NULLSPACE)}, m)
+        (practical_scenario(), {"reading": r, "adapt": a, **({} if ns else NO_NULLSPACE)},
+         {"duration": 2.0, "mode": m})
         for m, r, a, ns in itertools.product(
             ("continuous", "sampled"), ("exact", "printed"), (True, False), (True, False)
         )
-    ]
-    runs += [(paper_scenario(), {"reading": r, "adapt": a}, "continuous")
+    ]  # fmt: skip
+    runs += [(paper_scenario(), {"reading": r, "adapt": a}, {"duration": 2.0})
              for r, a in itertools.product(("exact", "printed"), (True, False))]  # fmt: skip
-    runs += [(_panda_scenario(), {"adapt": True}, m) for m in ("continuous", "sampled")]
-    for sc, options, mode in runs:
-        for key, value in assert_runs_agree(sc, options, duration=2.0, mode=mode).items():
+    runs += [(_panda_scenario(), {"adapt": True}, {"duration": 2.0, "mode": m})
+             for m in ("continuous", "sampled")]  # fmt: skip
+    runs += [(practical_scenario(), PYTHON_CONTROLLERS[c], {"duration": 2.0, "mode": m})
+             for c in ("joint_pd", "adaptive_subclass")
+             for m in ("continuous", "sampled")]  # fmt: skip
+    runs += [(sensing_scenario(s, a), {}, {"duration": 1.0}) for s in SENSORS for a in ACTUATORS]
+    runs += [(get_scenario("paper-noisy"), c, {"duration": 1.0})
+             for c in PYTHON_CONTROLLERS.values()]  # fmt: skip
+    runs += [(get_scenario("paper-excited"), {}, {"duration": 2.0}),
+             (get_scenario("paper-excited"), {}, {"duration": 2.0, "mode": "sampled",
+                                                   "control_rate": 1000.0})]  # fmt: skip
+    for sc, controller, settings in runs:
+        for key, value in assert_runs_agree(sc, controller, **settings).items():
             worst[key] = max(worst.get(key, 0.0), value)
     return worst
 
@@ -600,4 +745,4 @@ def largest_deviations() -> dict[str, float]:
 if __name__ == "__main__":
     # python tests/test_compiled.py: the measured agreement quoted in docs/performance.md
     for key, value in largest_deviations().items():
-        print(f"{key:>10}  {value:.2g}")
+        print(f"{key:>14}  {value:.2g}")

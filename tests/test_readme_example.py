@@ -3,10 +3,13 @@ CI runs the README's two quickstart commands as they are written."""
 
 from __future__ import annotations
 
+import ast
 import os
 import re
 import runpy
 from pathlib import Path
+
+from ffadapt.studies.bench_cases import JointPD
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,3 +39,25 @@ def test_ci_runs_the_quickstart_commands_as_written() -> None:
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
     for command in commands:
         assert command.strip() in (line.strip() for line in ci), command
+
+
+def _methods(tree: ast.ClassDef) -> dict[str, str]:
+    """Each method's body without its docstring, as an AST dump."""
+    out = {}
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef):
+            body = node.body[1:] if ast.get_docstring(node) else node.body
+            out[node.name] = ast.dump(ast.Module(body=body, type_ignores=[]))
+    return out
+
+
+def test_the_benchmark_times_the_readme_controller() -> None:
+    """ffadapt bench's user controller (ffadapt.studies.bench_cases.JointPD) is the README's
+    JointPD, method for method (docstrings and annotations aside)."""
+    example = ast.parse((ROOT / "docs" / "example_api.py").read_text(encoding="utf-8"))
+    readme = next(n for n in example.body if isinstance(n, ast.ClassDef) and n.name == "JointPD")
+    import inspect
+
+    ours = ast.parse(inspect.getsource(JointPD)).body[0]
+    assert isinstance(ours, ast.ClassDef)
+    assert _methods(ours) == _methods(readme)

@@ -1,7 +1,8 @@
 """Both closed loops record exactly the run-file schema's loop keys, in its order and shapes.
 
 :func:`ffadapt.sim.schema.row_shapes` is the one list of what a loop records: the Python
-recorder allocates it and the compiled core is given it (``CompiledSimulator.keys``). These
+recorder allocates it and the compiled core is given it (``CompiledSimulator.keys``), with
+the groups of the run's sensors and actuators. These
 tests hold the raw :class:`~ffadapt.sim.recording.SimulationResult` of each backend (before
 ``simulate()`` adds the derived keys and the run's constants) to it, key for key, shape for
 shape. The compiled cases skip, with the reason, where the core is not built.
@@ -59,14 +60,16 @@ def test_raw_arrays_are_the_loop_keys(practical, backend, mode) -> None:
     assert "clearance" not in res.arrays  # derived after the loop, from the rows
 
 
-def test_python_records_the_groups_it_has(practical) -> None:
+@pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=needs_core)])
+def test_both_record_the_groups_they_have(practical, backend) -> None:
     """Sensors and actuators add their groups' keys, nothing else."""
     sc = practical
     ctrl = sc.controller()
     settings = _settings("sampled")
-    sim = Simulator(sc.robot, sc.plant_model(), ctrl, sc.trajectory(), settings,
-                    a_true=sc.a_true, sensors=SensorNoise.servicer(),
-                    actuators=ActuatorModel(saturate=True))  # fmt: skip
+    cls = Simulator if backend == "python" else CompiledSimulator
+    sim = cls(sc.robot, sc.plant_model(), ctrl, sc.trajectory(), settings,
+              a_true=sc.a_true, sensors=SensorNoise.servicer(),
+              actuators=ActuatorModel(saturate=True))  # fmt: skip
     res = sim.run(*sc.initial_state())
     expected = row_shapes(sc.robot.n, ("sensors", "actuators"), ctrl.p)
     _assert_schema(res.arrays, expected, settings.rows)
@@ -78,3 +81,6 @@ def test_the_compiled_simulator_is_given_the_schema(practical) -> None:
     ctrl = sc.controller()
     sim = CompiledSimulator(sc.robot, sc.plant_model(), ctrl, sc.trajectory(), _settings("sampled"))
     assert sim.keys == row_shapes(sc.robot.n, (), ctrl.p)
+    noisy = CompiledSimulator(sc.robot, sc.plant_model(), ctrl, sc.trajectory(),
+                              _settings("sampled"), sensors=SensorNoise.servicer())  # fmt: skip
+    assert noisy.keys == row_shapes(sc.robot.n, ("sensors",), ctrl.p)

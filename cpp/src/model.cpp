@@ -8,8 +8,7 @@
 
 namespace ffadapt
 {
-  pinocchio::Model
-  buildInvertedModel(const std::string & xml, const Eigen::Ref<const RowMatrixXd> & inertias)
+  pinocchio::Model buildKinematicModel(const std::string & xml)
   {
     pinocchio::Model model;
     try
@@ -22,6 +21,14 @@ namespace ffadapt
       what = what.substr(0, what.find('\n'));
       throw std::invalid_argument("Pinocchio could not build the model: " + what);
     }
+    model.gravity.setZero(); // in orbit
+    return model;
+  }
+
+  pinocchio::Model
+  buildInvertedModel(const std::string & xml, const Eigen::Ref<const RowMatrixXd> & inertias)
+  {
+    pinocchio::Model model = buildKinematicModel(xml);
     if (model.njoints < 2 || model.nq != model.nv + 1)
       throw std::invalid_argument(
         "the model is not a chain on a free-flyer root (nq = " + std::to_string(model.nq)
@@ -39,7 +46,6 @@ namespace ffadapt
       const pinocchio::Symmetric3 I(row(4), row(5), row(6), row(7), row(8), row(9));
       model.inertias[(size_t)j] = pinocchio::Inertia(row(0), Vector3d(row(1), row(2), row(3)), I);
     }
-    model.gravity.setZero(); // in orbit
     return model;
   }
 

@@ -110,6 +110,33 @@ namespace ffadapt
     v_base.tail(n) = -v.tail(n).reverse();
   }
 
+  void Plant::setBaseChain(const pinocchio::Model & base_model, const std::string & ee_frame)
+  {
+    if (base_model.nq != model_.nq || base_model.nv != model_.nv)
+      throw std::invalid_argument(
+        "the base-rooted chain has nv = " + std::to_string(base_model.nv) + ", the plant "
+        + std::to_string(model_.nv));
+    if (!base_model.existFrame(ee_frame))
+      throw std::invalid_argument(
+        "end-effector frame " + ee_frame + " is not a frame of the base-rooted chain");
+    base_model_ = base_model;
+    base_data_ = pinocchio::Data(base_model_);
+    ee_frame_ = base_model_.getFrameId(ee_frame);
+    has_base_chain_ = true;
+  }
+
+  void Plant::endEffectorTwist(
+    const Eigen::Ref<const VectorXd> & q_base,
+    const Eigen::Ref<const VectorXd> & v_base,
+    Eigen::Ref<VectorXd> v_ee)
+  {
+    if (!has_base_chain_)
+      throw std::logic_error("the plant has no base-rooted chain");
+    pinocchio::forwardKinematics(base_model_, base_data_, q_base, v_base);
+    v_ee =
+      pinocchio::getFrameVelocity(base_model_, base_data_, ee_frame_, pinocchio::LOCAL).toVector();
+  }
+
   const MatrixXd & Plant::inertia(const Eigen::Ref<const VectorXd> & q)
   {
     pinocchio::crba(model_, data_, q);

@@ -11,8 +11,8 @@ namespace ffadapt
 {
   namespace
   {
-    /// A key the core records: its quantity and per-row width (0: a number, shape ();
-    /// -1: n; -2: p).
+    /// A key the core records: its quantity and per-row width (SCALAR: a number, shape ();
+    /// N: n; P: p; otherwise that many entries).
     struct Known
     {
       const char * name;
@@ -20,21 +20,28 @@ namespace ffadapt
       int width;
     };
 
+    const int SCALAR = -3, N = -1, P = -2;
+
     const Known KNOWN[] = {
-      {"t", Quantity::t, 0},
+      {"t", Quantity::t, SCALAR},
       {"base_pose", Quantity::base_pose, 7},
       {"base_twist", Quantity::base_twist, 6},
-      {"phi", Quantity::phi, -1},
-      {"dphi", Quantity::dphi, -1},
-      {"tau", Quantity::tau, -1},
+      {"phi", Quantity::phi, N},
+      {"dphi", Quantity::dphi, N},
+      {"tau", Quantity::tau, N},
       {"ee_pose", Quantity::ee_pose, 7},
       {"ee_twist", Quantity::ee_twist, 6},
       {"ee_pose_des", Quantity::ee_pose_des, 7},
       {"ee_twist_des", Quantity::ee_twist_des, 6},
-      {"a_hat", Quantity::a_hat, -2},
-      {"lyapunov", Quantity::lyapunov, 0},
-      {"lyapunov_paper", Quantity::lyapunov_paper, 0},
+      {"a_hat", Quantity::a_hat, P},
+      {"lyapunov", Quantity::lyapunov, SCALAR},
+      {"lyapunov_paper", Quantity::lyapunov_paper, SCALAR},
       {"momentum", Quantity::momentum, 6},
+      {"ee_pose_measured", Quantity::ee_pose_measured, 7},
+      {"ee_twist_measured", Quantity::ee_twist_measured, 6},
+      {"phi_measured", Quantity::phi_measured, N},
+      {"dphi_measured", Quantity::dphi_measured, N},
+      {"tau_commanded", Quantity::tau_commanded, N},
     };
     static_assert(
       sizeof(KNOWN) / sizeof(KNOWN[0]) == static_cast<size_t>(Quantity::count),
@@ -65,16 +72,16 @@ namespace ffadapt
       const size_t q = static_cast<size_t>(known->quantity);
       if (slot_[q] >= 0)
         throw std::invalid_argument("run-file key '" + name + "' is given twice");
-      const Eigen::Index width = known->width == -1 ? n : known->width == -2 ? p : known->width;
+      const bool scalar = known->width == SCALAR;
+      const Eigen::Index width = known->width == N ? n : known->width == P ? p : known->width;
       const std::vector<Eigen::Index> expected =
-        width == 0 ? std::vector<Eigen::Index>() : std::vector<Eigen::Index>{width};
+        scalar ? std::vector<Eigen::Index>() : std::vector<Eigen::Index>{width};
       if (key.second != expected)
         throw std::invalid_argument(
           "run-file key '" + name + "': shape " + shapeString(key.second)
           + " but the compiled core records " + shapeString(expected));
       slot_[q] = static_cast<int>(columns_.size());
-      columns_.push_back(
-        Column{name, known->quantity, std::max<Eigen::Index>(width, 1), width == 0, RowMatrixXd()});
+      columns_.push_back(Column{name, known->quantity, scalar ? 1 : width, scalar, RowMatrixXd()});
     }
   }
 

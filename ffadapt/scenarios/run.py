@@ -96,7 +96,8 @@ def plan_run(
     if chosen == "compiled":
         loop = CompiledSimulator(
             scenario.robot, scenario.plant_model(), ctrl, trajectory, settings,
-            a_true=scenario.a_true,
+            a_true=scenario.a_true, sensors=scenario.sensors, sensor_seed=scenario.sensor_seed,
+            actuators=scenario.actuators,
         )  # fmt: skip
     else:
         loop = Simulator(

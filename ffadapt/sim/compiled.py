@@ -2,8 +2,10 @@
 
 The core (C++ on Pinocchio, ``cpp/``) holds the same pieces as the Python reference: the
 regressor of :mod:`ffadapt.dynamics.regressor`, the controller of
-:mod:`ffadapt.control.adaptive`, the inclined circle of :mod:`ffadapt.sim.trajectory`, the
-plant and the Munthe-Kaas RK4 of :mod:`ffadapt.sim.loop`, and the recorder of
+:mod:`ffadapt.control.adaptive`, the inclined circle and its excitation of
+:mod:`ffadapt.sim.trajectory`, the sensor models of :mod:`ffadapt.sim.sensors` and
+:mod:`ffadapt.sim.navigation`, the actuators of :mod:`ffadapt.sim.actuators`, the plant and
+the Munthe-Kaas RK4 of :mod:`ffadapt.sim.loop`, and the recorder of
 :mod:`ffadapt.sim.recording`, which records the keys of :func:`ffadapt.sim.schema.row_shapes`.
 It is built from what Python already has:
 
@@ -13,14 +15,25 @@ It is built from what Python already has:
   of the regressor, the true plant), so that the two sides hold the same numbers;
 * the uncertain bodies' joint ids and 10x10 parameter maps ``M``, the base link's offset;
 * settings objects filled field by field, by name, from public attributes: the controller's
-  gains and options (``_core.ControllerSettings``), the circle's centre, plane and timing
-  (``_core.CircleSettings``), the run's :class:`~ffadapt.sim.settings.RunSettings` and the
-  robot's limits (``_core.SimulatorSettings``). Their values are checked by the Python classes
-  that hold them; the core checks only that the sizes fit together.
+  gains and options (``_core.ControllerSettings``), the circle's centre, plane, timing and
+  excitation (``_core.CircleSettings``), the sensors' levels and the navigation filter's
+  gains as the Python model of the run computed them (``_core.SensorNoise``,
+  ``_core.ServicerSensors``), the actuators (``_core.ActuatorModel``), the run's
+  :class:`~ffadapt.sim.settings.RunSettings` and the robot's limits
+  (``_core.SimulatorSettings``). Their values are checked by the Python classes that hold
+  them; the core checks only that the sizes fit together;
+* the noise of the sensors and actuators as :class:`~ffadapt.sim.noise.NoiseStream` rows of
+  the run's seeds, the very rows the Python models read.
 
-Only :class:`~ffadapt.control.AdaptiveController` itself (not a subclass, which may
-override ``compute``) on an :class:`~ffadapt.sim.trajectory.InclinedCircle` runs compiled; any
-other controller or trajectory runs on the Python backend.
+Any :class:`~ffadapt.control.Controller` runs on the compiled plant:
+:class:`~ffadapt.control.AdaptiveController` itself (not a subclass, which may override
+``compute``) as the core's own C++ controller, any other one called back from the core's
+loop once per control period (sampled mode) or per RK4 stage (continuous mode) through
+:class:`PythonControl`. The trajectory must be an
+:class:`~ffadapt.sim.trajectory.InclinedCircle` (excited or not), the sensors
+:class:`~ffadapt.sim.sensors.SensorNoise` or :class:`~ffadapt.sim.navigation.ServicerSensors`
+(or none), the actuators an :class:`~ffadapt.sim.actuators.ActuatorModel` (or none): every
+model the package ships; anything else runs on the Python backend.
 """
 
 from __future__ import annotations
@@ -35,15 +48,20 @@ import pinocchio as pin
 
 from ..control.adaptive import AdaptiveController
 from ..control.controller import Controller
-from ..control.signals import Reference
+from ..control.signals import Measurement, Reference
 from ..dynamics.regressor import Regressor
 from ..exceptions import BackendUnavailable, ConfigError, ModelError
 from ..robot.model import FreeFloatingRobot
 from ..robot.urdf import to_xml
 from ..validation import check_type
+from .actuators import ActuatorModel
+from .loop import _Stop, call_controller, check_sensing
+from .navigation import ServicerSensorModel, ServicerSensors
+from .noise import NoiseStream
 from .schema import row_shapes
+from .sensors import SensorNoise, Sensors
 from .settings import RunSettings
-from .trajectory import InclinedCircle
+from .trajectory import Excitation, InclinedCircle
 
 if TYPE_CHECKING:  # ffadapt.scenarios.run imports this module (at run time, inside functions)
     from .recording import SimulationResult
@@ -93,20 +111,18 @@ def unsupported(
 ) -> str:
     """Why the compiled core cannot run this closed loop ("" if it can).
 
-    The core runs :class:`AdaptiveController` on a plain :class:`InclinedCircle` with exact
-    measurements and the commanded torques applied as they are.
+    The core runs any :class:`Controller` (the paper's :class:`AdaptiveController` in C++,
+    any other called back in Python) on an :class:`InclinedCircle`, excited or not, with
+    the sensor and actuator models the package ships.
     """
-    if type(controller) is not AdaptiveController or type(trajectory) is not InclinedCircle:
-        return (
-            f"runs AdaptiveController on an InclinedCircle, not {type(controller).__name__} "
-            f"on {type(trajectory).__name__}"
-        )
-    if trajectory.excitation is not None:
-        return "has no excitation of the circle"
-    if sensors is not None:
-        return "has no sensor model"
-    if actuators is not None:
-        return "has no actuator model"
+    if not isinstance(controller, Controller):
+        return f"runs a Controller, not {type(controller).__name__}"
+    if type(trajectory) is not InclinedCircle:
+        return f"runs an InclinedCircle, not {type(trajectory).__name__}"
+    if sensors is not None and type(sensors) not in (SensorNoise, ServicerSensors):
+        return f"has no model of {type(sensors).__name__} sensors"
+    if actuators is not None and type(actuators) is not ActuatorModel:
+        return f"has no model of {type(actuators).__name__} actuators"
     return ""
 
 
@@ -237,6 +253,9 @@ def circle_settings(traj: InclinedCircle) -> _core.CircleSettings:
     s.ramp = float(traj.ramp)
     s.direction = float(traj.direction)
     s.start_angle = float(traj.start_angle)
+    if traj.excitation is not None:
+        s.excited = True
+        s.excitation = excitation_settings(traj.excitation)
     return s
 
 
@@ -245,8 +264,14 @@ def make_trajectory(traj: InclinedCircle) -> _core.InclinedCircle:
     return _core.InclinedCircle(circle_settings(traj))
 
 
-def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> _core.Plant:
-    """The core's plant: the inverted chain with ``plant_model``'s inertias."""
+def make_plant(
+    robot: FreeFloatingRobot, plant_model: pin.Model, base_chain: bool = False
+) -> _core.Plant:
+    """The core's plant: the inverted chain with ``plant_model``'s inertias.
+
+    ``base_chain``: also the base-rooted chain (kinematics only), which the servicer's
+    navigation filter needs.
+    """
     core()
     _check_structure(robot, plant_model, "the plant model")
     return _core.Plant(
@@ -254,7 +279,63 @@ def make_plant(robot: FreeFloatingRobot, plant_model: pin.Model) -> _core.Plant:
         raw_inertias(plant_model),
         robot.base_link,
         robot.link_offsets[robot.base_link].homogeneous,
+        robot.urdf_xml() if base_chain else "",
+        robot.ee_link if base_chain else "",
     )
+
+
+def excitation_settings(e: Excitation) -> _core.Excitation:
+    """The excitation's settings, by name."""
+    core()
+    s = _core.Excitation()
+    s.radius_amplitude = float(e.radius_amplitude)
+    s.radius_frequency = float(e.radius_frequency)
+    s.orientation_amplitude = np.asarray(e.orientation_amplitude, dtype=float)
+    s.orientation_frequency = np.asarray(e.orientation_frequency, dtype=float)
+    s.ramp = float(e.ramp)
+    return s
+
+
+def sensor_model(
+    sensors: Sensors, robot: FreeFloatingRobot, plant: _core.Plant, control_period: float, seed: int
+) -> _core.MeasurementModel:
+    """The core's model of the shipped sensors over a run, with its own stream of ``seed``.
+
+    The settings are those of the Python model of the same run (``sensors.model(...)``,
+    which also checks them against the control period): the levels of
+    :class:`SensorNoise`, or what :class:`ServicerSensorModel` computed (frame spacing and
+    latency in control periods, the filter gains, the joint-rate filter's section).
+    """
+    core()
+    n = robot.n
+    model = sensors.model(robot, control_period, seed)
+    if isinstance(sensors, SensorNoise):
+        levels = _core.SensorNoise()
+        for name in ("ee_position", "ee_attitude", "ee_linear_velocity", "ee_angular_velocity",
+                     "ee_angular_velocity_bias", "joint_angle", "joint_rate", "joint_rate_bias",
+                     "encoder_counts", "latency"):  # fmt: skip
+            setattr(levels, name, getattr(sensors, name))
+        return _core.SensorModel(n, levels, control_period, NoiseStream(seed, 15 + 3 * n))
+    servicer = cast(ServicerSensorModel, model)
+    s = _core.ServicerSensors()
+    for name in ("vision_position", "vision_attitude", "gyro_noise", "gyro_bias", "joint_angle",
+                 "encoder_counts", "latency"):  # fmt: skip
+        setattr(s, name, getattr(sensors, name))
+    for name in ("dt", "frame_every", "frame_latency", "gain_attitude", "alpha", "beta"):
+        setattr(s, name, getattr(servicer, name))
+    s.sos = np.asarray(servicer.sos, dtype=float)
+    return _core.ServicerSensorModel(plant, s, NoiseStream(seed, 12 + n))
+
+
+def actuator_model(actuators: ActuatorModel, robot: FreeFloatingRobot) -> _core.Actuators:
+    """The core's actuators over a run, with their own stream of the model's seed."""
+    core()
+    m = _core.ActuatorModel()
+    m.saturate = bool(actuators.saturate)
+    m.torque_noise = float(actuators.torque_noise)
+    m.lag = float(actuators.lag)
+    effort = np.asarray(robot.limits.effort, dtype=float)
+    return _core.Actuators(m, effort, NoiseStream(actuators.seed, robot.n))
 
 
 def simulator_settings(
@@ -287,6 +368,91 @@ def simulator_settings(
     return s
 
 
+# --------------------------------------------------------------------------- Python controllers
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A view of ``a`` that cannot be written through."""
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+class PythonControl:
+    """A Python :class:`Controller` as the core's loop calls it (``_core.PythonController``).
+
+    The run's one :class:`Measurement` and :class:`Reference` are made here, their arrays
+    read-only views of the buffers the core writes before each call (``q_buffer``,
+    ``v_buffer``, ``pose_buffer``, ``twist_buffer``, ``accel_buffer``; the controller's state
+    ``state_buffer``, made at :meth:`start`). A call then costs the controller's own Python
+    and little else, and a controller can never write into the plant, the loop or the record
+    (writing into its inputs raises, which stops the run as a controller error). They hold the
+    values of the call: a controller that keeps one past it must copy it.
+
+    Each method is one call of the interface under the Python loop's contract
+    (:func:`ffadapt.sim.loop.call_controller`): what the controller returns is checked there,
+    and a breach raises :class:`~ffadapt.sim.loop._Stop` (``Stop``), which the core turns into
+    the same stop, message and category.
+
+    Args:
+        controller: the controller.
+        n: arm joints.
+    """
+
+    Stop = _Stop
+
+    def __init__(self, controller: Controller, n: int) -> None:  # noqa: D107
+        self.controller = controller
+        self.n = n
+        self.q_buffer, self.v_buffer = np.zeros(7 + n), np.zeros(6 + n)
+        self.pose_buffer, self.twist_buffer, self.accel_buffer = (np.zeros(k) for k in (7, 6, 6))
+        self.measurement = Measurement(0.0, _read_only(self.q_buffer), _read_only(self.v_buffer))
+        self.reference = Reference(
+            _read_only(self.pose_buffer),
+            _read_only(self.twist_buffer),
+            _read_only(self.accel_buffer),
+        )
+        self.state_buffer = np.zeros(0)
+        self.state = _read_only(self.state_buffer)
+
+    def _at(self, t: float) -> Measurement:
+        """The run's measurement, taken at ``t`` (the one frozen dataclass of the run)."""
+        object.__setattr__(self.measurement, "t", t)
+        return self.measurement
+
+    def start(self, t: float) -> np.ndarray:
+        """``initial_state`` of the measurement taken at ``t``; the state's buffer sized to it."""
+        x = np.array(self.controller.initial_state(self._at(t), self.reference), dtype=float)
+        if x.ndim != 1:
+            raise _Stop(
+                "controller_error",
+                f"controller's initial_state returned shape {x.shape} at t = 0 s, expected a "
+                "vector",
+            )
+        self.state_buffer = x.copy()
+        self.state = _read_only(self.state_buffer)
+        return x
+
+    def compute(
+        self, t: float, t_measured: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(tau, state_derivative, reference_velocity)`` at loop time ``t``, checked."""
+        out = call_controller(
+            self.controller, self._at(t_measured), self.reference, self.state, t, self.n
+        )
+        v_r = out.reference_velocity
+        return (
+            np.asarray(out.tau, dtype=float),
+            np.asarray(out.state_derivative, dtype=float),
+            None if v_r is None else np.asarray(v_r, dtype=float),
+        )
+
+    def estimate(self, t: float) -> np.ndarray | None:
+        """``parameter_estimate`` of the state in the buffer (for the row at ``t``)."""
+        a_hat = self.controller.parameter_estimate(self.state)
+        return None if a_hat is None else np.asarray(a_hat, dtype=float)
+
+
 # --------------------------------------------------------------------------- the closed loop
 
 
@@ -294,12 +460,15 @@ class CompiledSimulator:
     """:class:`ffadapt.sim.loop.Simulator` on the compiled core.
 
     The same arguments, the same settings checks, the same run result (rows, stop categories
-    and messages); a run makes no Python call per step (only a poll every few hundred steps
-    for Ctrl-C and the progress bar).
+    and messages). The paper's :class:`AdaptiveController` runs in C++ and a run makes no
+    Python call per step (only a poll every :data:`POLL_EVERY` control steps for Ctrl-C and
+    the progress bar, and a block of noise every thousand samples); any other controller is
+    called back (:class:`PythonControl`).
 
     Raises:
         BackendUnavailable: the core is not built.
-        ConfigError: a controller or trajectory the core does not run, or bad settings.
+        ConfigError: a controller, trajectory or model the core does not run, sensing that
+            needs another mode, or bad settings.
     """
 
     #: control steps between two polls of Ctrl-C and the progress bar
@@ -314,32 +483,92 @@ class CompiledSimulator:
         settings: RunSettings,
         *,
         a_true: np.ndarray | None = None,
+        sensors: Sensors | None = None,
+        sensor_seed: int = 0,
+        actuators: ActuatorModel | None = None,
     ) -> None:
-        """Check the core and the closed loop; build the core's simulator."""
+        """Check the core and the closed loop; build the core's pieces."""
         core()
         check_type(settings, RunSettings, "settings")
-        if not supports(controller, trajectory):
-            resolve_backend("compiled", controller, trajectory)  # raises, naming them
-        # supports() has checked the exact types: an AdaptiveController on an InclinedCircle
-        adaptive = cast(AdaptiveController, controller)
-        circle = cast(InclinedCircle, trajectory)
+        if not supports(controller, trajectory, sensors, actuators):
+            resolve_backend("compiled", controller, trajectory, sensors, actuators)  # raises
+        check_sensing(settings.mode, sensors, actuators)
+        circle = cast(InclinedCircle, trajectory)  # supports() checked the exact type
         self.settings = settings
         self.robot = robot
-        self.controller = adaptive
+        self.controller = controller
         self.trajectory = circle
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
-        Gamma = None if self.a_true is None else np.asarray(adaptive.gains.Gamma)
-        #: the run-file keys the loop records, with their per-row shapes (the core has no
-        #: sensor or actuator groups)
-        self.keys = row_shapes(robot.n, (), adaptive.p)
-        #: the core's closed loop
-        self.core_simulator = _core.Simulator(
-            make_plant(robot, plant_model),
-            make_controller(adaptive),
-            make_trajectory(circle),
-            simulator_settings(robot, settings, Gamma, self.a_true),
-            list(self.keys.items()),
+        #: whether the controller is the core's own (the paper's, exactly), not called back
+        self.builtin = type(controller) is AdaptiveController
+        self.groups = ("sensors",) * (sensors is not None) + ("actuators",) * (
+            actuators is not None
         )
+        servicer = isinstance(sensors, ServicerSensors)
+        self._plant = make_plant(robot, plant_model, base_chain=servicer)
+        self._circle = make_trajectory(circle)
+        #: the core's sensor model and actuators of the run (None where there are none)
+        self.core_sensors = None
+        if sensors is not None:
+            self.core_sensors = sensor_model(
+                sensors, robot, self._plant, settings.control_period, sensor_seed
+            )
+        self.core_actuators = None if actuators is None else actuator_model(actuators, robot)
+        if self.builtin:
+            adaptive = cast(AdaptiveController, controller)
+            self.core_controller: _core.Controller = make_controller(adaptive)
+            self._glue: PythonControl | None = None
+            self._p: int | None = adaptive.p
+        else:
+            self._glue = PythonControl(controller, robot.n)
+            self._p = None  # the estimate's size, probed at the start of a run
+        self._core: _core.Simulator | None = None
+        self._core_p: int | None = None
+
+    @property
+    def keys(self) -> dict[str, tuple[int, ...]]:
+        """The run-file keys the loop records, with their per-row shapes."""
+        return row_shapes(self.robot.n, self.groups, self._parameter_count())
+
+    def _parameter_count(self) -> int:
+        """Entries of the controller's estimate (0 for none).
+
+        The built-in one's p, or for a Python controller a probe of a state of its size, as
+        the Python loop does at the start of a run.
+        """
+        if self._p is not None:
+            return self._p
+        ctrl = self.controller
+        probe = ctrl.parameter_estimate(np.zeros(ctrl.state_size()))
+        return 0 if probe is None else len(probe)
+
+    @property
+    def core_simulator(self) -> _core.Simulator:
+        """The core's closed loop (for a Python controller, sized by a probe of its estimate)."""
+        return self._core_simulator(self._parameter_count())
+
+    def _core_simulator(self, p: int) -> _core.Simulator:
+        if self._core is not None and self._core_p == p:
+            return self._core
+        controller = self.core_controller if self._glue is None else None
+        if controller is None:
+            controller = _core.PythonController(self._glue, 7 + self.robot.n, 6 + self.robot.n, p)
+            self.core_controller = controller
+        Gamma, a_true = None, None
+        gains = getattr(self.controller, "gains", None)
+        if gains is not None and self.a_true is not None and p == len(self.a_true):
+            Gamma, a_true = np.asarray(gains.Gamma), self.a_true
+        self._core = _core.Simulator(
+            self._plant,
+            controller,
+            self._circle,
+            simulator_settings(self.robot, self.settings, Gamma, a_true),
+            list(row_shapes(self.robot.n, self.groups, p).items()),
+            self.core_sensors,
+            self.core_actuators,
+        )
+        self._core_p = p
+        return self._core
 
     def run(
         self,
@@ -349,13 +578,19 @@ class CompiledSimulator:
         progress: bool = False,
         raise_on_divergence: bool = False,
     ) -> SimulationResult:
-        """As :meth:`ffadapt.sim.loop.Simulator.run`."""
-        from ..control.signals import Measurement
+        """As :meth:`ffadapt.sim.loop.Simulator.run`.
+
+        A Python controller runs as on the Python loop: BLAS single-threaded, numpy's
+        floating-point errors ignored.
+        """
+        from threadpoolctl import threadpool_limits
+
         from ..exceptions import SimulationDiverged
         from .recording import SimulationResult
 
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
-        self.controller.check_measurement(Measurement(0.0, q, v))  # the reference's input checks
+        if self.builtin:  # the reference's input checks
+            cast(AdaptiveController, self.controller).check_measurement(Measurement(0.0, q, v))
         settings = self.settings
         bar, callback = None, None
         if progress:
@@ -369,7 +604,13 @@ class CompiledSimulator:
                 bar.update(done // substeps - bar.n)
 
         try:
-            out = self.core_simulator.run(q, v, settings.steps, callback, self.POLL_EVERY)
+            if self.builtin:
+                sim = self._core_simulator(self._parameter_count())
+                out = sim.run(q, v, settings.steps, callback, self.POLL_EVERY)
+            else:
+                with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
+                    sim = self._core_simulator(self._parameter_count())
+                    out = sim.run(q, v, settings.steps, callback, self.POLL_EVERY)
         finally:
             if bar is not None:
                 bar.close()
@@ -380,6 +621,8 @@ class CompiledSimulator:
             stop_reason=out.stop_reason,
             steps=out.steps,
             wall_time=out.wall_time,
+            saturated_samples=cast("int | None", out.saturated_samples),
+            saturated_per_joint=cast("list[int] | None", out.saturated_per_joint),
         )
         if result.message and raise_on_divergence:
             raise SimulationDiverged(result.message, result.steps * settings.dt, result)

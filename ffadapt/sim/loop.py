@@ -60,6 +60,53 @@ def check_sensing(mode: str, sensors: Sensors | None, actuators: ActuatorModel |
         raise ConfigError(f"actuator torque noise and lag need sampled mode, not {mode}")
 
 
+def call_controller(
+    controller: Controller,
+    measurement: Measurement,
+    reference: Reference,
+    state: np.ndarray,
+    t: float,
+    n: int,
+) -> ControlOutput:
+    """``controller.compute(measurement, reference, state)`` at loop time ``t`` [s], checked.
+
+    The contract of both closed loops (this one, and the compiled core's for a Python
+    controller, :mod:`ffadapt.sim.compiled`): a controller that raises, or returns a torque
+    that is not ``(n,)`` or a state rate not of ``state``'s shape or a non-finite torque,
+    stops the run.
+
+    Raises:
+        _Stop: ``singularity`` (SingularityError, LinAlgError), ``non_finite`` (a floating
+            point error, a non-finite torque) or ``controller_error`` (any other error, outputs
+            of the wrong size), with the message the run file keeps.
+    """
+    try:
+        out = controller.compute(measurement, reference, state)
+    except SingularityError as e:
+        raise _Stop("singularity", f"stopped at t = {t:.6g} s: {e}") from e
+    except (FloatingPointError, ArithmeticError) as e:
+        raise _Stop("non_finite", f"numerical failure at t = {t:.6g} s: {e}") from e
+    except np.linalg.LinAlgError as e:
+        raise _Stop("singularity", f"numerical failure at t = {t:.6g} s: {e}") from e
+    except Exception as e:  # a controller's own error ends the run, keeping what it had
+        what = str(e).splitlines()[0] if str(e) else ""
+        raise _Stop(
+            "controller_error",
+            f"controller error at t = {t:.6g} s: {type(e).__name__}"
+            + (f": {what}" if what else ""),
+        ) from e
+    tau, xdot = out.tau, out.state_derivative
+    if getattr(tau, "shape", None) != (n,) or getattr(xdot, "shape", None) != state.shape:
+        raise _Stop(
+            "controller_error",
+            f"controller returned tau of shape {np.shape(tau)} and state_derivative of "
+            f"shape {np.shape(xdot)} at t = {t:.6g} s, expected ({n},) and {state.shape}",
+        )
+    if not all_finite(tau):
+        raise _Stop("non_finite", f"controller returned a non-finite torque at t = {t:.6g} s")
+    return out
+
+
 class Simulator:
     """Closed loop of a plant (true parameters) and a controller.
 
@@ -174,32 +221,7 @@ class Simulator:
         if measurement is None:
             measurement = self._measure(t, q, v)
         self._measurement = measurement
-        try:
-            out = self.controller.compute(measurement, ref, xc)
-        except SingularityError as e:
-            raise _Stop("singularity", f"stopped at t = {t:.6g} s: {e}") from e
-        except (FloatingPointError, ArithmeticError) as e:
-            raise _Stop("non_finite", f"numerical failure at t = {t:.6g} s: {e}") from e
-        except np.linalg.LinAlgError as e:
-            raise _Stop("singularity", f"numerical failure at t = {t:.6g} s: {e}") from e
-        except Exception as e:  # a controller's own error ends the run, keeping what it had
-            what = str(e).splitlines()[0] if str(e) else ""
-            raise _Stop(
-                "controller_error",
-                f"controller error at t = {t:.6g} s: {type(e).__name__}"
-                + (f": {what}" if what else ""),
-            ) from e
-        tau, xdot = out.tau, out.state_derivative
-        if getattr(tau, "shape", None) != (self.n,) or getattr(xdot, "shape", None) != xc.shape:
-            raise _Stop(
-                "controller_error",
-                f"controller returned tau of shape {np.shape(tau)} and state_derivative of "
-                f"shape {np.shape(xdot)} at t = {t:.6g} s, expected ({self.n},) and "
-                f"{xc.shape}",
-            )
-        if not all_finite(tau):
-            raise _Stop("non_finite", f"controller returned a non-finite torque at t = {t:.6g} s")
-        return out, ref
+        return call_controller(self.controller, measurement, ref, xc, t, self.n), ref
 
     def _rk4_step(
         self,

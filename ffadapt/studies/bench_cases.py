@@ -1,6 +1,7 @@
 """What the benchmark times: one robot with its controller and simulators at a fixed state.
 
-A :class:`Case` is made from a scenario or for a synthetic arm of ``n`` joints.
+A :class:`Case` is made from a scenario or for a synthetic arm of ``n`` joints;
+:class:`JointPD` is the README's own controller, the benchmark's user controller.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control.adaptive import AdaptiveController
+from ..control.controller import Controller, ControlOutput
 from ..control.gains import Gains
 from ..control.signals import Measurement, Reference
 from ..dynamics.regressor import Regressor
@@ -20,6 +22,37 @@ from ..robot.model import FreeFloatingRobot
 from ..sim.loop import Simulator
 from ..sim.settings import RunSettings
 from ..sim.trajectory import InclinedCircle
+
+
+class JointPD(Controller):
+    """The README's example controller (docs/example_api.py): a joint-space PD in Python.
+
+    It holds the joint angles ``phi_ref`` (URDF order and sign) with gains ``kp`` [N m/rad]
+    and ``kd`` [N m s/rad]. The method bodies are the README's (a test holds them equal), so
+    that the benchmark times what a user's first controller costs on the compiled plant.
+    """
+
+    def __init__(  # noqa: D107
+        self, robot: FreeFloatingRobot, phi_ref: np.ndarray, kp: float = 200.0, kd: float = 100.0
+    ) -> None:
+        self.robot, self.phi_ref, self.kp, self.kd = robot, phi_ref, kp, kd
+
+    def state_size(self) -> int:
+        """No state."""
+        return 0
+
+    def initial_state(self, measurement: Measurement, reference: Reference) -> np.ndarray:
+        """The empty state."""
+        return np.zeros(0)
+
+    def compute(
+        self, measurement: Measurement, reference: Reference, state: np.ndarray
+    ) -> ControlOutput:
+        """``tau = kp (phi_ref - phi) - kd dphi``."""
+        phi = self.robot.phi_from_inverted(measurement.q[7:])  # URDF order and sign
+        dphi = self.robot.phi_from_inverted(measurement.v[6:])
+        tau = self.kp * (self.phi_ref - phi) - self.kd * dphi  # [N m], URDF order and sign
+        return ControlOutput(tau=tau, state_derivative=np.zeros(0))
 
 
 @dataclass

@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 
 #include <cstdio>
+#include <exception>
 #include <stdexcept>
 #include <string>
 
@@ -29,6 +30,7 @@ namespace ffadapt
   typedef Eigen::VectorXd VectorXd;
   typedef Eigen::MatrixXd MatrixXd;
   typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMatrixXd;
+  typedef Eigen::Matrix<long, Eigen::Dynamic, 1> VectorXl;
 
   /// \brief The coupling inertia H_em_hat is rank deficient and no damping is set
   ///        (Python: ffadapt.exceptions.SingularityError).
@@ -44,6 +46,40 @@ namespace ffadapt
   {
   public:
     using std::invalid_argument::invalid_argument;
+  };
+
+  /// \brief Ends a run early with a message and its category, one of
+  ///        ffadapt.analysis.runfile.STOP_REASONS (ffadapt/sim/loop.py: _Stop). Thrown by the
+  ///        closed loop's parts, caught by Simulator::run, which keeps the rows.
+  class Stop : public std::runtime_error
+  {
+  public:
+    Stop(const std::string & reason, const std::string & message)
+    : std::runtime_error(message)
+    , reason(reason)
+    {
+    }
+
+    std::string reason;
+  };
+
+  /// \brief An error that the closed loop does not turn into a stop: it ends the run and is
+  ///        rethrown to the caller as it was (a Python controller's SystemExit; the Python
+  ///        loop lets such errors propagate too).
+  class Propagate : public std::exception
+  {
+  public:
+    explicit Propagate(std::exception_ptr error)
+    : error(std::move(error))
+    {
+    }
+
+    const char * what() const noexcept override
+    {
+      return "an error that propagates out of the closed loop";
+    }
+
+    std::exception_ptr error;
   };
 
   /// \brief ``x`` formatted as printf's %.*g, which is Python's format(x, ".6g") for digits 6.

@@ -30,6 +30,13 @@ namespace ffadapt
   pinocchio::Model
   buildInvertedModel(const std::string & xml, const Eigen::Ref<const RowMatrixXd> & inertias);
 
+  /// \brief A free-flyer model of URDF XML for its kinematics (the base-rooted chain of
+  ///        FreeFloatingRobot.base_model, built from the same XML, robot.urdf_xml()); zero
+  ///        gravity, the inertias as the XML gives them.
+  ///
+  /// \return the model; throws std::invalid_argument if the XML cannot be parsed.
+  pinocchio::Model buildKinematicModel(const std::string & xml);
+
 } // namespace ffadapt
 
 #endif // FFADAPT_MODEL_HPP

@@ -59,6 +59,22 @@ namespace ffadapt
       Eigen::Ref<VectorXd> q_base,
       Eigen::Ref<VectorXd> v_base);
 
+    /// \brief Give the plant the base-rooted chain (kinematics only) and the end-effector's
+    ///        frame in it, for endEffectorTwist (the servicer's navigation filter).
+    void setBaseChain(const pinocchio::Model & base_model, const std::string & ee_frame);
+
+    bool hasBaseChain() const
+    {
+      return has_base_chain_;
+    }
+
+    /// \brief The end-effector twist (LOCAL) of a base-rooted state (q_base, v_base): the
+    ///        velocity part of FreeFloatingRobot.to_inverted.
+    void endEffectorTwist(
+      const Eigen::Ref<const VectorXd> & q_base,
+      const Eigen::Ref<const VectorXd> & v_base,
+      Eigen::Ref<VectorXd> v_ee);
+
     /// \brief The true inertia H(q), symmetric.
     const MatrixXd & inertia(const Eigen::Ref<const VectorXd> & q);
 
@@ -81,6 +97,10 @@ namespace ffadapt
     pinocchio::SE3 base_offset_;
     VectorXd q_, v_, tau_full_;
     MatrixXd H_;
+    bool has_base_chain_ = false;
+    pinocchio::Model base_model_;
+    pinocchio::Data base_data_;
+    pinocchio::FrameIndex ee_frame_ = 0;
   };
 
   /// \brief A LOCAL twist of a frame at pose (x y z qx qy qz qw), world-aligned: both

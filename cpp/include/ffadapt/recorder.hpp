@@ -34,6 +34,11 @@ namespace ffadapt
     lyapunov,
     lyapunov_paper,
     momentum,
+    ee_pose_measured,
+    ee_twist_measured,
+    phi_measured,
+    dphi_measured,
+    tau_commanded,
     count ///< the number of quantities, not one
   };
 

@@ -2,10 +2,6 @@
 // ffadapt compiled core: the signals between the closed loop's parts
 // (ffadapt/control/signals.py, ffadapt/control/controller.py ControlOutput).
 //
-// The measurement has no type of its own here: the controller takes the measured (q, v) of
-// the inverted chain as two vectors (the fields of the Python Measurement; the compiled core
-// measures exactly, at the time the loop is at).
-//
 
 #ifndef FFADAPT_SIGNALS_HPP
 #define FFADAPT_SIGNALS_HPP
@@ -14,6 +10,15 @@
 
 namespace ffadapt
 {
+  /// \brief What the sensors give at time t, as the inverted chain's state: end-effector pose
+  ///        (x y z qx qy qz qw) and joint angles φ'; end-effector twist (LOCAL) and φ̇'.
+  struct Measurement
+  {
+    double t = 0.0; ///< when it was taken [s] (earlier than the loop's time under latency)
+    VectorXd q;     ///< (7+n,)
+    VectorXd v;     ///< (6+n,)
+  };
+
   /// \brief Desired end-effector motion at one instant (world frame): pose x y z qx qy qz qw,
   ///        twist (linear velocity of the origin, angular velocity) and its derivative.
   struct Reference
@@ -26,10 +31,11 @@ namespace ffadapt
   /// \brief What the controller returns at one instant.
   struct ControlOutput
   {
-    VectorXd tau;                ///< (n,) joint torques, URDF order and sign [N m]
-    VectorXd tau_inv;            ///< (n,) the same on the inverted chain (reversed, opposite sign)
-    VectorXd state_derivative;   ///< rate of [a_hat; phidot_r] (exact) or [a_hat] (printed)
-    VectorXd reference_velocity; ///< (nv,) v_r = [eta; phidot_r], LOCAL
+    VectorXd tau;              ///< (n,) joint torques, URDF order and sign [N m]
+    VectorXd state_derivative; ///< rate of the controller's state
+    /// (nv,) v_r = [eta; phidot_r], LOCAL, for the Lyapunov functions; empty if the controller
+    /// has none (Python: None)
+    VectorXd reference_velocity;
   };
 
 } // namespace ffadapt

@@ -1,15 +1,18 @@
 //
-// ffadapt compiled core: fixed-step closed loop of the plant and the adaptive controller,
-// Munthe-Kaas RK4, continuous and sampled modes, the stops (ffadapt/sim/loop.py, Simulator).
+// ffadapt compiled core: fixed-step closed loop of the plant, a controller, the sensors and
+// the actuators; Munthe-Kaas RK4, continuous and sampled modes, the stops
+// (ffadapt/sim/loop.py, Simulator).
 //
 
 #ifndef FFADAPT_SIMULATOR_HPP
 #define FFADAPT_SIMULATOR_HPP
 
+#include "ffadapt/actuators.hpp"
 #include "ffadapt/controller.hpp"
 #include "ffadapt/fwd.hpp"
 #include "ffadapt/plant.hpp"
 #include "ffadapt/recorder.hpp"
+#include "ffadapt/sensors.hpp"
 #include "ffadapt/trajectory.hpp"
 
 #include <functional>
@@ -55,6 +58,9 @@ namespace ffadapt
     std::string stop_reason; ///< one of ffadapt.analysis.runfile.STOP_REASONS, "" if complete
     long steps = 0;          ///< integration steps taken
     double wall_time = 0.0;  ///< [s]
+    bool has_actuators = false;
+    long saturated_samples = 0;   ///< control samples with a clipped command (actuators)
+    VectorXl saturated_per_joint; ///< (n,) the same per joint, URDF order (actuators)
   };
 
   /// \brief Polled every poll_every control steps with the integration steps so far; returns
@@ -62,13 +68,17 @@ namespace ffadapt
   typedef std::function<bool(long)> Poll;
 
   ///
-  /// \brief Closed loop of a plant (true parameters) and the adaptive controller.
+  /// \brief Closed loop of a plant (true parameters), a controller, and optionally a sensor
+  ///        model (sampled mode) and actuators.
   ///
   /// Integrator: classical RK4 on z = [Θ; v; x_c] (x_c in continuous mode only) from
   /// z0 = [0; v; x_c], the configuration being q ⊕ Θ; stage i at z0 + c_i k_{i-1} returns
   /// k_i = [pullback(Θ_i, v_i); aba(q ⊕ Θ_i, v_i, τ_i); xdot_c,i]; the step is
   /// z0 + dt/6 (k_1 + 2 k_2 + 2 k_3 + k_4). Stops, their categories and messages are the
   /// Python reference's.
+  ///
+  /// The controller, sensors and actuators are the caller's (referenced, not copied: they
+  /// must outlive the simulator); the plant and the trajectory are copied.
   ///
   class Simulator
   {
@@ -78,10 +88,12 @@ namespace ffadapt
     /// Throws std::invalid_argument (one line) where the sizes do not fit together.
     Simulator(
       const Plant & plant,
-      const AdaptiveController & controller,
+      Controller & controller,
       const InclinedCircle & trajectory,
       const SimulatorSettings & settings,
-      const RowShapes & keys);
+      const RowShapes & keys,
+      MeasurementModel * sensors = nullptr,
+      Actuators * actuators = nullptr);
 
     /// \brief Simulate from the inverted-chain state (q0, v0) for ``steps`` integration steps
     ///        (RunSettings.steps on the Python side).
@@ -102,24 +114,38 @@ namespace ffadapt
       int calls,
       int repeat);
 
-    AdaptiveController & controller()
+    /// \brief Whether a run calls into Python (a Python controller): it then keeps the GIL.
+    bool needsPython() const
     {
-      return controller_;
+      return controller_->needsPython();
     }
+
     Plant & plant()
     {
       return plant_;
     }
 
   private:
-    /// The controller's output at (t, q, v, x_c); throws a stop on a non-finite state, a
-    /// controller error or a non-finite torque.
+    /// The workspaces for a controller state of nx entries.
+    void size(Eigen::Index nx);
+
+    /// The measurement of the true state at t: the sensor model's, or the state itself.
+    void
+    measure(double t, const Eigen::Ref<const VectorXd> & q, const Eigen::Ref<const VectorXd> & v);
+
+    /// The controller's output at (t, q, v, x_c), from the measurement taken now (or the one
+    /// in meas_ if ``measured``); throws a Stop on a non-finite state, a controller error or
+    /// a non-finite torque.
     void control(
       double t,
       const Eigen::Ref<const VectorXd> & q,
       const Eigen::Ref<const VectorXd> & v,
       const Eigen::Ref<const VectorXd> & xc,
-      ControlOutput & out);
+      ControlOutput & out,
+      bool measured = false);
+
+    /// tau_inv_ = the applied torque on the inverted chain (reversed, opposite sign).
+    void inverted(const VectorXd & tau);
 
     /// One RK4 step of (q, v[, x_c]) in place; ``held`` the output at (t, q, v, x_c) (the
     /// held torque in sampled mode, the first stage in continuous mode).
@@ -143,19 +169,23 @@ namespace ffadapt
     void check(double t, const VectorXd & q, const VectorXd & v, const VectorXd & xc) const;
 
     Plant plant_;
-    AdaptiveController controller_;
+    Controller * controller_;
     InclinedCircle trajectory_;
     SimulatorSettings settings_;
+    MeasurementModel * sensors_;
+    Actuators * actuators_;
     Recorder recorder_; // the keys, resolved; copied and allocated by run()
     bool lyapunov_;     // Γ and a_true given
-    int n_, nv_, nq_, nx_;
+    int n_, nv_, nq_, p_;
+    Eigen::Index nx_ = -1;
     VectorXd lo_inv_, hi_inv_;
 
     // workspaces
     Reference ref_;
     double ref_time_ = std::numeric_limits<double>::quiet_NaN(); // the time of ref_
+    Measurement meas_;
     ControlOutput stage_out_;
-    VectorXd z0_, z_, k_[4], qi_, a_, q_base_, v_base_;
+    VectorXd z0_, z_, k_[4], qi_, a_, q_base_, v_base_, tau_, tau_inv_, a_hat_;
   };
 
 } // namespace ffadapt

@@ -1,5 +1,6 @@
 //
-// ffadapt compiled core: the paper's inclined circle (ffadapt/sim/trajectory.py, InclinedCircle).
+// ffadapt compiled core: the paper's inclined circle and the excitation superposed on it
+// (ffadapt/sim/trajectory.py, InclinedCircle and Excitation).
 //
 
 #ifndef FFADAPT_TRAJECTORY_HPP
@@ -10,6 +11,17 @@
 
 namespace ffadapt
 {
+  /// \brief Sinusoids superposed on the circle, named as ffadapt.sim.trajectory.Excitation's
+  ///        fields (checked there).
+  struct Excitation
+  {
+    double radius_amplitude = 0.0;                     ///< A_r [m]
+    double radius_frequency = 0.0;                     ///< f_r [Hz]
+    Vector3d orientation_amplitude = Vector3d::Zero(); ///< (A_1, A_2, A_3) [rad]
+    Vector3d orientation_frequency = Vector3d::Zero(); ///< (f_1, f_2, f_3) [Hz]
+    double ramp = 2.0;                                 ///< envelope duration [s]
+  };
+
   /// \brief The circle as the Python InclinedCircle computed it (its centre and plane) and its
   ///        timing, named as that object's public attributes; values checked there.
   struct CircleSettings
@@ -22,14 +34,18 @@ namespace ffadapt
     double ramp = 2.0;        ///< smoothstep ramp-up of the rate [s]
     double direction = 1.0;   ///< +1 or -1: the sense of the revolution
     double start_angle = 0.0; ///< θ0 [rad], the start point's angle
+    bool excited = false;     ///< the excitation is superposed
+    Excitation excitation;    ///< (used if excited)
   };
 
   ///
   /// \brief A circle of radius ``radius`` through the start point, in the plane spanned by u
   ///        and w, orientation held constant; the angle's rate follows the smoothstep
   ///        Ω (3s² - 2s³), s = t / ramp, up to Ω = direction 2π / period, then stays constant.
+  ///        With an excitation, the radius and the orientation oscillate about it (the
+  ///        Python Excitation's docstring gives the exact angular velocity and acceleration).
   ///
-  /// The point at angle θ is center + radius (cos(θ0 + θ) u + sin(θ0 + θ) w).
+  /// The point at angle θ is center + r(t) (cos(θ0 + θ) u + sin(θ0 + θ) w).
   ///
   class InclinedCircle
   {
@@ -49,6 +65,10 @@ namespace ffadapt
     void operator()(double t, Reference & ref) const;
 
   private:
+    /// \brief Desired quaternion (x y z w), world angular velocity and acceleration of the
+    ///        excited orientation at t (Excitation.orientation).
+    void orientation(double t, Eigen::Vector4d & quat, Vector3d & omega, Vector3d & alpha) const;
+
     CircleSettings settings_;
     Vector3d center_, u_, w_;
     Eigen::Vector4d quat_;

@@ -3,7 +3,7 @@
 // work is the regressor's).
 //
 
-#include "ffadapt/controller.hpp"
+#include "ffadapt/adaptive.hpp"
 #include "ffadapt/timing.hpp"
 
 #include <Eigen/Geometry>
@@ -132,6 +132,7 @@ namespace ffadapt
     phidot_c_.setZero(n_);
     a_hat_dot_.setZero(p_);
     regressor_u_.setZero(p_);
+    tau_inv_.setZero(n_);
     dls_rhs_.setZero();
     dls_y_.setZero(n_, 2);
   }
@@ -300,15 +301,14 @@ namespace ffadapt
 
     // (14) and (12): tau = H_em^T etadot + H_m phiddot_r + c_me eta + c_m phidot_r + Λ_q s_q
     s_q_ = phidot_r_ - phidot;
-    out.tau_inv.resize(n);
-    out.tau_inv = b_.tail(n);
-    out.tau_inv.noalias() += H_hat_.bottomRightCorner(n, n).lazyProduct(phiddot_r_);
+    tau_inv_ = b_.tail(n);
+    tau_inv_.noalias() += H_hat_.bottomRightCorner(n, n).lazyProduct(phiddot_r_);
     if (Lambda_q_diagonal_)
-      out.tau_inv += Lambda_q_inv_diag_.cwiseProduct(s_q_);
+      tau_inv_ += Lambda_q_inv_diag_.cwiseProduct(s_q_);
     else
-      out.tau_inv.noalias() += Lambda_q_inv_ * s_q_;
+      tau_inv_.noalias() += Lambda_q_inv_ * s_q_;
     out.tau.resize(n);
-    out.tau = -out.tau_inv.reverse();
+    out.tau = -tau_inv_.reverse();
 
     // (13): a_hat_dot = Γ⁻¹ (Y^T s + Z^T s_q), [Y; Z] at a_r, [s; s_q] = v_r - v
     if (settings_.adapt)
@@ -329,6 +329,29 @@ namespace ffadapt
       out.state_derivative.tail(n) = phiddot_r_;
     out.reference_velocity.resize(nv_);
     out.reference_velocity = v_r_;
+  }
+
+  void AdaptiveController::initialState(
+    const Measurement & measurement, const Reference & reference, VectorXd & state)
+  {
+    state.resize(stateSize());
+    initialState(measurement.q, measurement.v, reference, state);
+  }
+
+  void AdaptiveController::compute(
+    double /*t*/,
+    const Measurement & measurement,
+    const Reference & reference,
+    const Eigen::Ref<const VectorXd> & state,
+    ControlOutput & out)
+  {
+    compute(measurement.q, measurement.v, reference, state, out);
+  }
+
+  void AdaptiveController::parameterEstimate(
+    double /*t*/, const Eigen::Ref<const VectorXd> & state, Eigen::Ref<VectorXd> a_hat)
+  {
+    a_hat = state.head(p_);
   }
 
   double AdaptiveController::timeCompute(
