@@ -9,6 +9,7 @@
 //
 
 #include "ffadapt/adaptive.hpp"
+#include "ffadapt/dynamics.hpp"
 #include "ffadapt/model.hpp"
 #include "ffadapt/navigation.hpp"
 #include "ffadapt/simulator.hpp"
@@ -149,6 +150,18 @@ namespace ffadapt
     Buffer buffer(const nb::object & owner, const char * name, Eigen::Index size)
     {
       Buffer b = nb::cast<Buffer>(owner.attr(name));
+      if (Eigen::Index(b.shape(0)) != size)
+        throw std::invalid_argument(
+          std::string(name) + ": " + std::to_string(b.shape(0)) + " entries but "
+          + std::to_string(size) + " expected");
+      return b;
+    }
+
+    Buffer buffer(const nb::dict & buffers, const char * name, Eigen::Index size)
+    {
+      if (!buffers.contains(name))
+        throw std::invalid_argument(std::string("buffers: no ") + name);
+      Buffer b = nb::cast<Buffer>(buffers[name]);
       if (Eigen::Index(b.shape(0)) != size)
         throw std::invalid_argument(
           std::string(name) + ": " + std::to_string(b.shape(0)) + " entries but "
@@ -306,6 +319,66 @@ namespace ffadapt
       nb::object start_, compute_, estimate_, stop_;
     };
 
+    /// A writable row-major float64 matrix that the Python side allocated.
+    typedef nb::ndarray<double, nb::ndim<2>, nb::c_contig, nb::device::cpu> Buffer2;
+
+    Buffer2 buffer2(const nb::dict & buffers, const char * name, Eigen::Index rows, Eigen::Index cols)
+    {
+      if (!buffers.contains(name))
+        throw std::invalid_argument(std::string("buffers: no ") + name);
+      Buffer2 b = nb::cast<Buffer2>(buffers[name]);
+      if (Eigen::Index(b.shape(0)) != rows || Eigen::Index(b.shape(1)) != cols)
+        throw std::invalid_argument(
+          std::string(name) + ": shape (" + std::to_string(b.shape(0)) + ", "
+          + std::to_string(b.shape(1)) + ") but expected (" + std::to_string(rows) + ", "
+          + std::to_string(cols) + ")");
+      return b;
+    }
+
+    ///
+    /// The dynamic quantities written, call by call, into numpy arrays that the Python side
+    /// made once (ffadapt.dynamics.compiled.CompiledDynamics: their read-only views are the
+    /// fields of its Dynamics).
+    ///
+    struct BoundDynamics
+    {
+      BoundDynamics(DynamicsQuantities d, const nb::dict & buffers)
+      : dyn(std::move(d))
+      {
+        const int nv = dyn.nv(), n = nv - 6;
+        H = buffer2(buffers, "H", nv, nv);
+        C = buffer2(buffers, "C", nv, nv);
+        J_star_e = buffer2(buffers, "J_star_e", 6, n);
+        H_star = buffer2(buffers, "H_star", n, n);
+        J_b = buffer2(buffers, "J_b", 6, nv);
+        J_star_b = buffer2(buffers, "J_star_b", 6, n);
+        L_e = buffer(buffers, "L_e", 6);
+        c_star = buffer(buffers, "c_star", n);
+      }
+
+      static void write(Buffer2 & b, const MatrixXd & m)
+      {
+        Eigen::Map<RowMatrixXd>(b.data(), m.rows(), m.cols()) = m;
+      }
+
+      void compute(const CVec & q, const CVec & v)
+      {
+        dyn.compute(q, v);
+        write(H, dyn.H);
+        write(C, dyn.C);
+        write(J_star_e, dyn.J_star_e);
+        write(H_star, dyn.H_star);
+        write(J_b, dyn.J_b);
+        write(J_star_b, dyn.J_star_b);
+        fill(L_e, dyn.L_e.data(), 6);
+        fill(c_star, dyn.c_star.data(), dyn.c_star.size());
+      }
+
+      DynamicsQuantities dyn;
+      Buffer2 H, C, J_star_e, H_star, J_b, J_star_b;
+      Buffer L_e, c_star;
+    };
+
     /// A noise stream whose blocks come from a Python ffadapt.sim.noise.NoiseStream (its
     /// block() and reset()).
     std::shared_ptr<NoiseStream> pythonStream(const nb::object & stream)
@@ -401,7 +474,7 @@ NB_MODULE(_core, m)
       "u"_a)
     .def(
       "inertia",
-      [](const Regressor & r, const CVec & a) {
+      [](Regressor & r, const CVec & a) {
         MatrixXd out(r.nv(), r.nv());
         r.inertia(a, out);
         return out;
@@ -428,6 +501,33 @@ NB_MODULE(_core, m)
       },
       "q"_a, "v"_a, "calls"_a, "repeat"_a = 1,
       "Median time [s] of crba, computeCoriolisMatrix and the uncertain bodies' Jacobians.");
+
+  nb::class_<BoundDynamics>(
+    m, "Dynamics",
+    "The quantities of ffadapt.dynamics.compute_dynamics, written into given arrays "
+    "(ffadapt.dynamics.compiled.CompiledDynamics).")
+    .def(
+      "__init__",
+      [](
+        BoundDynamics * self, const std::string & xml, const CMat & inertias,
+        const std::string & base_frame, const Eigen::Matrix4d & base_offset,
+        const nb::dict & buffers) {
+        new (self) BoundDynamics(
+          DynamicsQuantities(buildInvertedModel(xml, inertias), base_frame, base_offset), buffers);
+      },
+      "xml"_a, "inertias"_a, "base_frame"_a, "base_offset"_a, "buffers"_a,
+      "buffers: float64 C-contiguous arrays by name: H, C (nv, nv), J_star_e (6, n), H_star "
+      "(n, n), J_b (6, nv), J_star_b (6, n), L_e (6,), c_star (n,); kept and written by "
+      "compute.")
+    .def("compute", &BoundDynamics::compute, "q"_a, "v"_a)
+    .def(
+      "time_floor",
+      [](BoundDynamics & d, const CVec & q, const CVec & v, int calls, int repeat) {
+        nb::gil_scoped_release release;
+        return d.dyn.timeFloor(q, v, calls, repeat);
+      },
+      "q"_a, "v"_a, "calls"_a, "repeat"_a = 1,
+      "Median time [s] of crba, computeCoriolisMatrix and getFrameJacobian at (q, v).");
 
   nb::class_<ControllerSettings>(
     m, "ControllerSettings",

@@ -35,6 +35,8 @@ _LAZY = {
     "Dynamics": "dynamics.quantities",
     "compute_dynamics": "dynamics.quantities",
     "Regressor": "dynamics.regressor",
+    "CompiledDynamics": "dynamics.compiled",
+    "CompiledRegressor": "dynamics.compiled",
     "Controller": "control.controller",
     "ControlOutput": "control.controller",
     "Measurement": "control.signals",
@@ -61,6 +63,7 @@ if TYPE_CHECKING:
     from .control.controller import Controller, ControlOutput
     from .control.gains import Gains
     from .control.signals import Measurement, Reference
+    from .dynamics.compiled import CompiledDynamics, CompiledRegressor
     from .dynamics.quantities import Dynamics, compute_dynamics
     from .dynamics.regressor import Regressor
     from .robot.collision import Clearance
@@ -100,6 +103,8 @@ def __dir__() -> list[str]:
 __all__ = [
     "AdaptiveController",
     "Clearance",
+    "CompiledDynamics",
+    "CompiledRegressor",
     "ConfigError",
     "ControlOutput",
     "Controller",

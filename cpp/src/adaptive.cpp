@@ -133,6 +133,9 @@ namespace ffadapt
     a_hat_dot_.setZero(p_);
     regressor_u_.setZero(p_);
     tau_inv_.setZero(n_);
+    H_em_.setZero(6, n_);
+    x_.setZero(nv_);
+    Hx_.setZero(nv_);
     dls_rhs_.setZero();
     dls_y_.setZero(n_, 2);
   }
@@ -253,8 +256,16 @@ namespace ffadapt
 
     Regressor & R = regressor_;
     R.update(q, v);
-    R.inertia(a_hat, H_hat_);
-    const auto H_em = H_hat_.topRightCorner(6, n);
+    // the estimated inertia: its coupling block H_em for (11), and H_hat x products for (12)
+    // (the printed reading's (11b) needs H_e too: the whole matrix)
+    if (settings_.reading == Reading::Exact)
+      R.couplingInertia(a_hat, H_em_);
+    else
+    {
+      R.inertia(a_hat, H_hat_);
+      H_em_ = H_hat_.topRightCorner(6, n);
+    }
+    const MatrixXd & H_em = H_em_;
 
     // (11): joint reference velocity and acceleration
     if (settings_.reading == Reading::Exact)
@@ -301,8 +312,9 @@ namespace ffadapt
 
     // (14) and (12): tau = H_em^T etadot + H_m phiddot_r + c_me eta + c_m phidot_r + Λ_q s_q
     s_q_ = phidot_r_ - phidot;
-    tau_inv_ = b_.tail(n);
-    tau_inv_.noalias() += H_hat_.bottomRightCorner(n, n).lazyProduct(phiddot_r_);
+    x_.tail(n) = phiddot_r_; // x_ = [0; phiddot_r]: H_hat x_ = [H_em; H_m] phiddot_r
+    R.inertiaTimes(x_, Hx_);
+    tau_inv_ = b_.tail(n) + Hx_.tail(n);
     if (Lambda_q_diagonal_)
       tau_inv_ += Lambda_q_inv_diag_.cwiseProduct(s_q_);
     else

@@ -11,6 +11,9 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/math/taylor-expansion.hpp>
+
+#include <cmath>
 
 namespace ffadapt
 {
@@ -87,9 +90,59 @@ namespace ffadapt
 
   Vector6d Plant::pullback(const Vector6d & theta_root, const Vector6d & v_root) const
   {
-    Matrix6d J;
-    pinocchio::Jlog6(pinocchio::exp6(pinocchio::Motion(theta_root)), J);
-    return J * v_root;
+    // Jlog6(exp6(θ)) v without forming exp6(θ) and taking its logarithm: for |ω| < π,
+    // log3(exp3(ω)) = ω, so Pinocchio's Jlog6 (src/spatial/log.hxx) is evaluated at t = |ω|
+    // and at exp6's translation p = V(ω) ρ (src/spatial/explog.hxx), with their formulas and
+    // Taylor branches; one sincos instead of three and an arccosine
+    const Vector3d rho = theta_root.head<3>(), w = theta_root.tail<3>();
+    const double t2 = w.squaredNorm(), t = std::sqrt(t2);
+    if (!(t < 1.0)) // never within an RK4 step (|ω| dt); the general path
+    {
+      Matrix6d J;
+      pinocchio::Jlog6(pinocchio::exp6(pinocchio::Motion(theta_root)), J);
+      return J * v_root;
+    }
+    const double prec = pinocchio::TaylorSeriesExpansion<double>::precision<3>();
+    const bool small = t < prec;
+    const double st = std::sin(t), ct = std::cos(t);
+    // exp6's translation
+    const double alpha_v = small ? 1.0 - t2 / 6 : st / t;
+    const double alpha_w = small ? 1.0 / 6.0 - t2 / 120 : (1.0 - alpha_v) / t2;
+    const double alpha_wxv = small ? 0.5 - t2 / 24 : (1.0 - ct) / t2;
+    const Vector3d p = alpha_v * rho + (alpha_w * w.dot(rho)) * w + alpha_wxv * w.cross(rho);
+    // Jlog3(t, ω) = A, the diagonal blocks
+    double alpha, diag, beta, beta_dot_over_theta;
+    if (small)
+    {
+      alpha = 1.0 / 12.0 + t2 / 720;
+      diag = 0.5 * (2.0 - t2 / 6);
+      beta = 1.0 / 12.0 + t2 / 720;
+      beta_dot_over_theta = 1.0 / 360.0;
+    }
+    else
+    {
+      const double st_1mct = st / (1.0 - ct), tinv = 1.0 / t, t2inv = tinv * tinv;
+      const double inv_2_2ct = 1.0 / (2.0 * (1.0 - ct));
+      alpha = 1.0 / t2 - st_1mct / (2.0 * t);
+      diag = 0.5 * (t * st_1mct);
+      beta = t2inv - st * tinv * inv_2_2ct;
+      beta_dot_over_theta = -2.0 * t2inv * t2inv + (1.0 + st * tinv) * t2inv * inv_2_2ct;
+    }
+    Matrix3d A = alpha * w * w.transpose();
+    A.diagonal().array() += diag;
+    A += 0.5 * pinocchio::skew(w);
+    // the upper right block B = C A
+    const double wTp = w.dot(p);
+    const Vector3d v3 = (beta_dot_over_theta * wTp) * w - (t2 * beta_dot_over_theta + 2.0 * beta) * p;
+    Matrix3d C = v3 * w.transpose();
+    C.noalias() += beta * w * p.transpose();
+    C.diagonal().array() += wTp * beta;
+    C += 0.5 * pinocchio::skew(p);
+    const Vector3d A_va = A * v_root.tail<3>();
+    Vector6d out;
+    out.head<3>() = A * v_root.head<3>() + C * A_va; // B v_a = C (A v_a)
+    out.tail<3>() = A_va;
+    return out;
   }
 
   void Plant::toBase(

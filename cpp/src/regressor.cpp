@@ -12,6 +12,65 @@
 
 namespace ffadapt
 {
+  namespace
+  {
+    /// L(x) (3 x 6): L(x) (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) = I_o x (Pinocchio's bigL).
+    inline void addL(const Vector3d & x, Eigen::Block<Matrix6x10d, 3, 6> out)
+    {
+      out(0, 0) += x[0];
+      out(0, 1) += x[1];
+      out(0, 3) += x[2];
+      out(1, 1) += x[0];
+      out(1, 2) += x[1];
+      out(1, 4) += x[2];
+      out(2, 3) += x[0];
+      out(2, 4) += x[1];
+      out(2, 5) += x[2];
+    }
+
+    /// [x]x written into a 3 x 3 block, times sign.
+    template<typename Block>
+    inline void setSkew(const Vector3d & x, double sign, Block out)
+    {
+      out << 0.0, -sign * x[2], sign * x[1], sign * x[2], 0.0, -sign * x[0], -sign * x[1],
+        sign * x[0], 0.0;
+    }
+
+    /// The regressor of the bilinear body term 1/2 (v x* I w + w x* I v), without its
+    /// acceleration-like part 1/2 I (v x w): Pinocchio's bodyRegressor(u, 0) is quadratic in
+    /// u, and this is its polarisation 1/4 [B(v + w, 0) - B(v - w, 0)], written out (the
+    /// products p_ij = 1/2 (ω_v,i ω_w,j + ω_w,i ω_v,j) in place of ω_i ω_j).
+    void bilinearRegressor(const Vector6d & v, const Vector6d & w, Matrix6x10d & out)
+    {
+      const Vector3d vl = v.head<3>(), va = v.tail<3>(), wl = w.head<3>(), wa = w.tail<3>();
+      const Matrix3d pm = 0.5 * (va * wa.transpose() + wa * va.transpose());
+      const Vector3d q0 = 0.5 * (va.cross(wl) + wa.cross(vl));
+      out.setZero();
+      out.block<3, 1>(0, 0) = q0;
+      out.block<3, 3>(0, 1) = pm;
+      out.block<3, 3>(0, 1).diagonal().array() -= pm.trace(); // [ω]x² = ω ω^T - |ω|² I
+      setSkew(q0, -1.0, out.block<3, 3>(3, 1));
+      // [ω]x L(ω) (Pinocchio's crossBigL), polarised
+      const double p00 = pm(0, 0), p11 = pm(1, 1), p22 = pm(2, 2);
+      const double p10 = pm(1, 0), p20 = pm(2, 0), p21 = pm(2, 1);
+      out.block<3, 6>(3, 4) << 0.0, -p20, -p21, p10, p11 - p22, p21, p20, p21, 0.0, p22 - p00,
+        -p10, -p20, -p10, p00 - p11, p10, -p21, p20, 0.0;
+    }
+
+    /// out += the regressor of I x (Pinocchio's bodyRegressor(0, x)).
+    void addAccelerationRegressor(const Vector6d & x, Matrix6x10d & out)
+    {
+      const Vector3d xl = x.head<3>(), xa = x.tail<3>();
+      out.block<3, 1>(0, 0) += xl;
+      Matrix3d X;
+      setSkew(xa, 1.0, X.block<3, 3>(0, 0));
+      out.block<3, 3>(0, 1) += X;
+      setSkew(xl, -1.0, X.block<3, 3>(0, 0));
+      out.block<3, 3>(3, 1) += X;
+      addL(xa, out.block<3, 6>(3, 4));
+    }
+  } // namespace
+
   Matrix6d spatialInertiaMatrix(const Vector10d & pi)
   {
     Matrix6d out = Matrix6d::Zero();
@@ -40,7 +99,8 @@ namespace ffadapt
           "bodies: joint id " + std::to_string(b.joint_id) + " is not a joint of the model (1.."
           + std::to_string(model_.njoints - 1) + ")");
     const size_t nb = bodies_.size();
-    H_known_.setZero(nv_, nv_);
+    I_.assign(nb, Matrix6d::Zero());
+    IJm_.setZero(6, nv_ - 6);
     J_.assign(nb, Matrix6Xd::Zero(6, nv_));
     dJ_.assign(nb, Matrix6Xd::Zero(6, nv_));
     for (size_t k = 0; k < nb; ++k)
@@ -66,10 +126,10 @@ namespace ffadapt
     q_ = q; // plain vectors: libpinocchio_default's instantiations, the floor's
     v_ = v;
     pinocchio::crba(model_, data_, q_);
-    // crba fills the upper triangle only (Python's pin.crba symmetrises)
+    // crba fills the upper triangle only (Python's pin.crba symmetrises); H_known() is
+    // data_.M
     data_.M.triangularView<Eigen::StrictlyLower>() =
       data_.M.transpose().triangularView<Eigen::StrictlyLower>();
-    H_known_ = data_.M;
     pinocchio::computeCoriolisMatrix(model_, data_, q_, v_); // C_known() is data_.C
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
@@ -91,19 +151,15 @@ namespace ffadapt
   {
     checkSize(v_r.size(), nv_, "v_r");
     v_r_ = v_r;
-    Matrix6x10d Phi_plus, Phi_minus;
-    const pinocchio::Motion zero = pinocchio::Motion::Zero();
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       if (bodies_[k].joint_id == 1)
         w_k_[k] = v_r_.head<6>();
       else
         w_k_[k].noalias() = J_[k].lazyProduct(v_r_);
+      // 1/2 (v x* I w + w x* I v), bilinear in (v, w)
+      bilinearRegressor(v_k_[k], w_k_[k], Phi_quad_[k]);
       const pinocchio::Motion v(v_k_[k]), w(w_k_[k]);
-      // 1/2 (v x* I w + w x* I v), by polarisation of the quadratic term of bodyRegressor
-      pinocchio::bodyRegressor(v + w, zero, Phi_plus);
-      pinocchio::bodyRegressor(v - w, zero, Phi_minus);
-      Phi_quad_[k] = 0.25 * (Phi_plus - Phi_minus);
       half_vxw_[k] = 0.5 * v.cross(w).toVector();
     }
   }
@@ -112,7 +168,6 @@ namespace ffadapt
   {
     checkSize(a_r.size(), nv_, "a_r");
     a_r_ = a_r;
-    const pinocchio::Motion zero = pinocchio::Motion::Zero();
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       if (bodies_[k].joint_id == 1)
@@ -123,16 +178,15 @@ namespace ffadapt
         alpha_k_[k].noalias() += dJ_[k].lazyProduct(v_r_);
       }
       // I (alpha + 1/2 v x w) + 1/2 (v x* I w + w x* I v)
-      const pinocchio::Motion acc(alpha_k_[k] + half_vxw_[k]);
-      pinocchio::bodyRegressor(zero, acc, Phi_[k]);
-      Phi_[k] += Phi_quad_[k];
+      Phi_[k] = Phi_quad_[k];
+      addAccelerationRegressor(alpha_k_[k] + half_vxw_[k], Phi_[k]);
     }
   }
 
   void Regressor::effort(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<VectorXd> out) const
   {
     checkSize(a.size(), nParams(), "a");
-    out.noalias() = H_known_.lazyProduct(a_r_);
+    out.noalias() = data_.M.lazyProduct(a_r_);
     out.noalias() += data_.C.lazyProduct(v_r_);
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
@@ -161,16 +215,16 @@ namespace ffadapt
     }
   }
 
-  void Regressor::inertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> out) const
+  void Regressor::inertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> out)
   {
     checkSize(a.size(), nParams(), "a");
-    out = H_known_;
+    out = data_.M;
     bool mirrored = false;
     for (size_t k = 0; k < bodies_.size(); ++k)
     {
       const Vector10d pi =
         bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
-      const Matrix6d I = spatialInertiaMatrix(pi);
+      const Matrix6d & I = I_[k] = spatialInertiaMatrix(pi);
       if (bodies_[k].joint_id == 1)
         out.topLeftCorner<6, 6>() += I; // J = [I 0]
       else
@@ -188,6 +242,41 @@ namespace ffadapt
       out.triangularView<Eigen::StrictlyUpper>() = out.transpose();
   }
 
+  void Regressor::couplingInertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> H_em)
+  {
+    checkSize(a.size(), nParams(), "a");
+    const int n = nv_ - 6;
+    H_em = data_.M.topRightCorner(6, n);
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      const Vector10d pi =
+        bodies_[k].M.lazyProduct(a.segment<10>(10 * Eigen::Index(k))); // 10 x 10: no GEMV
+      I_[k] = spatialInertiaMatrix(pi);
+      if (bodies_[k].joint_id == 1)
+        continue; // J = [I 0]: J^T I J has no coupling block
+      // the coupling block of J^T I J: J_e^T (I J_m)
+      IJm_.noalias() = I_[k].lazyProduct(J_[k].rightCols(n));
+      H_em.noalias() += J_[k].leftCols<6>().transpose().lazyProduct(IJm_);
+    }
+  }
+
+  void Regressor::inertiaTimes(const Eigen::Ref<const VectorXd> & x, Eigen::Ref<VectorXd> out) const
+  {
+    checkSize(x.size(), nv_, "x");
+    out.noalias() = data_.M.lazyProduct(x);
+    for (size_t k = 0; k < bodies_.size(); ++k)
+    {
+      if (bodies_[k].joint_id == 1)
+        out.head<6>() += I_[k] * x.head<6>();
+      else
+      {
+        const Vector6d Jx = J_[k].lazyProduct(x);
+        const Vector6d f = I_[k] * Jx;
+        out.noalias() += J_[k].transpose().lazyProduct(f);
+      }
+    }
+  }
+
   void Regressor::regressor(
     const Eigen::Ref<const VectorXd> & v_r,
     const Eigen::Ref<const VectorXd> & a_r,
@@ -196,7 +285,7 @@ namespace ffadapt
   {
     setReferenceVelocity(v_r);
     setReferenceAcceleration(a_r);
-    W.noalias() = H_known_ * a_r_;
+    W.noalias() = data_.M * a_r_;
     W.noalias() += data_.C * v_r_;
     for (size_t k = 0; k < bodies_.size(); ++k)
       Yfull.middleCols<10>(10 * Eigen::Index(k)).noalias() =

@@ -1,9 +1,11 @@
 """The dynamics of §II on the inverted chain: H, c and their blocks, J*_e, H*, the momentum, the
-linear parameters of the uncertain bodies, the exact regressor, the orientation error.
+linear parameters of the uncertain bodies, the exact regressor, the orientation error; the
+quantities and the regressor computed by the compiled core, for controllers.
 
 Imports only :mod:`ffadapt.robot` and the foundation.
 """  # noqa: D205
 
+from .compiled import CompiledDynamics, CompiledRegressor
 from .orientation import orientation_error, orientation_error_rate, quaternion_rate
 from .parameters import (
     BODY_PARAMETER_NAMES,
@@ -25,6 +27,8 @@ from .regressor import Regressor, UncertainBody
 __all__ = [
     "BODY_PARAMETER_NAMES",
     "PARAM_NAMES",
+    "CompiledDynamics",
+    "CompiledRegressor",
     "Dynamics",
     "Regressor",
     "UncertainBody",

@@ -38,7 +38,6 @@ model the package ships; anything else runs on the Python backend.
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable
 from types import ModuleType
 from typing import TYPE_CHECKING, cast
@@ -46,13 +45,13 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 import pinocchio as pin
 
+from .. import _native
 from ..control.adaptive import AdaptiveController
 from ..control.controller import Controller
 from ..control.signals import Measurement, Reference
-from ..dynamics.regressor import Regressor
-from ..exceptions import BackendUnavailable, ConfigError, ModelError
+from ..dynamics.compiled import _check_structure, inverted_xml, make_regressor, raw_inertias
+from ..exceptions import BackendUnavailable, ConfigError
 from ..robot.model import FreeFloatingRobot
-from ..robot.urdf import to_xml
 from ..validation import check_type
 from .actuators import ActuatorModel
 from .loop import _Stop, call_controller, check_sensing
@@ -67,26 +66,19 @@ if TYPE_CHECKING:  # ffadapt.scenarios.run imports this module (at run time, ins
     from .recording import SimulationResult
 
 #: why ``ffadapt._core`` did not import ("" if it did)
-_IMPORT_ERROR = ""
+_IMPORT_ERROR = _native.IMPORT_ERROR
 if TYPE_CHECKING:  # the build's stub, ffadapt/_core.pyi: the core's real signatures
     from .. import _core
 else:
-    try:  # built by pip install unless FFADAPT_BUILD_CORE=0
-        from .. import _core
-    except ImportError as e:  # pragma: no cover - depends on the install
-        _core = None
-        _IMPORT_ERROR = str(e).splitlines()[0] if str(e) else type(e).__name__
+    _core = _native._core  # None where it is not built
 
 #: the backends simulate() accepts
 BACKENDS = ("auto", "compiled", "python")
 
 #: how to get the compiled core, for the error where it is missing
-BUILD_HINT = (
-    "the compiled core ffadapt._core is not built (install with a C++17 compiler: "
-    "pip install -e . from the checkout, without FFADAPT_BUILD_CORE=0)"
-)
+BUILD_HINT = _native.BUILD_HINT
 
-_XML: weakref.WeakKeyDictionary[FreeFloatingRobot, str] = weakref.WeakKeyDictionary()
+
 
 
 def is_available() -> bool:
@@ -162,57 +154,6 @@ def resolve_backend(
 
 
 # --------------------------------------------------------------------------- the objects
-
-
-def inverted_xml(robot: FreeFloatingRobot) -> str:
-    """The inverted chain's URDF XML (cached per robot)."""
-    xml = _XML.get(robot)
-    if xml is None:
-        xml = _XML[robot] = to_xml(robot.inverted_urdf)
-    return xml
-
-
-def raw_inertias(model: pin.Model) -> np.ndarray:
-    """(njoints, 10) body inertias as Pinocchio holds them.
-
-    Each row is the mass [kg], the lever (3) [m] and the rotational inertia about the centre
-    of mass (xx, xy, yy, xz, yz, zz) [kg m^2].
-    """
-    out = np.zeros((model.njoints, 10))
-    for j, inertia in enumerate(model.inertias):
-        I = inertia.inertia
-        out[j, 0] = inertia.mass
-        out[j, 1:4] = inertia.lever
-        out[j, 4:] = (I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2])
-    return out
-
-
-def _check_structure(robot: FreeFloatingRobot, model: pin.Model, what: str) -> None:
-    """``model`` has the kinematics of the robot's inverted chain (the XML the core parses)."""
-    ref = robot.inverted_model
-    same = (
-        model.njoints == ref.njoints
-        and list(model.names) == list(ref.names)
-        and list(model.parents) == list(ref.parents)
-        and all(
-            np.array_equal(a.homogeneous, b.homogeneous)
-            for a, b in zip(model.jointPlacements, ref.jointPlacements)
-        )
-    )
-    if not same:
-        raise ModelError(f"{what} does not have the kinematics of {robot.source}'s inverted chain")
-
-
-def make_regressor(reg: Regressor) -> _core.Regressor:
-    """The core's regressor for a Python :class:`~ffadapt.dynamics.regressor.Regressor`."""
-    core()
-    _check_structure(reg.robot, reg.known_model, "the regressor's known-link model")
-    return _core.Regressor(
-        inverted_xml(reg.robot),
-        raw_inertias(reg.known_model),
-        [b.joint_id for b in reg.bodies],
-        [np.asarray(b.M, dtype=float) for b in reg.bodies],
-    )
 
 
 def controller_settings(ctrl: AdaptiveController) -> _core.ControllerSettings:

@@ -21,6 +21,15 @@ of calls. What is timed:
 * **real-time factor**: simulated seconds per wall-clock second of :func:`~ffadapt.simulate`
   on the paper scenario, both modes, rows recorded every ``record_dt`` of the scenario
   (10 ms); for sampled mode also with ``simulate``'s default there, a row every sample.
+  The same for a user's controller written in Python (the README's
+  :class:`~ffadapt.studies.bench_cases.JointPD`, on the backend's plant: the compiled one
+  calls it back), for ``paper-noisy``'s adaptive run (a servicer's sensors and navigation
+  filter, saturating actuators, a row every sample) and for its acceleration-based rival
+  (a Python controller), whose evaluation is also timed alone.
+* **dynamics**: the quantities of :func:`~ffadapt.dynamics.compute_dynamics` from Python
+  (:class:`~ffadapt.dynamics.CompiledDynamics` on the compiled backend) against their
+  Pinocchio calls (``crba``, ``computeCoriolisMatrix``, the base frame's Jacobian; in a C++
+  loop for the compiled backend).
 * **scaling**: the same floors, controller and continuous step for synthetic serial arms of
   7, 14 and 28 revolute joints (alternating z and y axes) between the paper's base and target,
   with the exponent ``k`` of ``cost ~ n^k`` fitted by least squares in log-log.
@@ -33,8 +42,9 @@ under ``"python"``.
 
 Targets, for the compiled backend: controller <= 1.5 x
 its floor; continuous RK4 step <= 1.3 x (4 x (controller floor + plant floor)); real time x 20
-continuous and x 40 sampled at 1 kHz. The Python reference keeps its earlier targets (2 x,
-1.5 x, x 10 sampled).
+continuous and x 40 sampled at 1 kHz; the user's Python controller x 10 continuous and x 30
+sampled; ``paper-noisy`` x 40; the dynamics <= 2 x their floor. The Python reference keeps
+its earlier targets (2 x, 1.5 x, x 10 sampled).
 """
 
 from __future__ import annotations
@@ -52,8 +62,11 @@ import numpy as np
 import pinocchio as pin
 from threadpoolctl import threadpool_limits
 
+from ..control.controller import Controller
+from ..control.signals import Measurement
+from ..scenarios.catalog import get_scenario
 from ..scenarios.run import simulate
-from .bench_cases import Case, _case_from_scenario, arm_case
+from .bench_cases import Case, JointPD, _case_from_scenario, arm_case
 
 #: the compiled backend's targets: (JSON key, comparison, limit)
 TARGETS = (
@@ -61,6 +74,10 @@ TARGETS = (
     ("rk4_continuous_floor_ratio", "<=", 1.3),
     ("realtime_factor_continuous", ">=", 20.0),
     ("realtime_factor_sampled_1khz", ">=", 40.0),
+    ("user_controller_realtime_factor_continuous", ">=", 10.0),
+    ("user_controller_realtime_factor_sampled_1khz", ">=", 30.0),
+    ("noisy_realtime_factor_sampled_1khz", ">=", 40.0),
+    ("compute_dynamics_floor_ratio", "<=", 2.0),
 )
 #: the Python reference's targets (those of the pure-Python hot path)
 PYTHON_TARGETS = (
@@ -144,10 +161,17 @@ def time_interleaved(
 # --------------------------------------------------------------------------- cases
 
 
-def _realtime_factor(sc: Any, settings: Settings, **options: Any) -> float:
+def _realtime_factor(
+    sc: Any,
+    settings: Settings,
+    controller: Callable[[], Controller] | None = None,
+    **options: Any,
+) -> float:
+    """Median real-time factor of ``simulate`` (a new ``controller()`` per run, if given)."""
     rtfs = []
     for _ in range(max(1, settings.sim_repeat)):
-        r = simulate(sc, duration=settings.sim_duration, **options)
+        ctrl = None if controller is None else controller()
+        r = simulate(sc, duration=settings.sim_duration, controller=ctrl, **options)
         dt = cast(float, r.metadata["dt"])  # simulate() records the step it ran with
         simulated = r.steps * float(dt)
         rtfs.append(simulated / r.wall_time if r.wall_time > 0 else math.inf)
@@ -233,6 +257,18 @@ def _measure(
         sc, Settings(**{**settings.__dict__, "sim_repeat": 1}), mode="sampled",
         control_rate=1000.0, **rtf,
     )  # fmt: skip
+    say(f"[{backend}] a user's Python controller, paper-noisy, the acceleration-based rival ...")
+    pd = {"controller": lambda: JointPD(sc.robot, sc.phi0), **rtf}
+    user_cont = _realtime_factor(sc, settings, mode="continuous", **pd)
+    user_samp = _realtime_factor(sc, settings, mode="sampled", control_rate=1000.0,
+                                 record_dt=sc.record_dt, **pd)  # fmt: skip
+    noisy = get_scenario("paper-noisy")
+    noisy_rtf = _realtime_factor(noisy, settings, **rtf)
+    rival = _rival_timing(noisy, settings)
+    rival_rtf = _realtime_factor(
+        noisy, settings, controller=lambda: noisy.make_controller("acceleration_based"), **rtf
+    )
+    dyn = _dynamics_timing(backend, case, settings)
     arms = []
     for n in settings.arms:
         say(f"[{backend}] timing the synthetic arm of {n} joints ...")
@@ -266,6 +302,14 @@ def _measure(
         "rk4_sampled_1khz_us": samp,
         "rk4_sampled_1khz_floor_ratio": samp / (fc + 4.0 * fp),
         "realtime_factor_sampled_1khz_record_every_sample": rtf_samp_every,
+        "user_controller_realtime_factor_continuous": user_cont,
+        "user_controller_realtime_factor_sampled_1khz": user_samp,
+        "noisy_realtime_factor_sampled_1khz": noisy_rtf,
+        "acceleration_based_realtime_factor_sampled_1khz": rival_rtf,
+        "acceleration_based_controller_us": rival,
+        "compute_dynamics_floor_ratio": dyn["compute_dynamics_us"]
+        / dyn["compute_dynamics_floor_us"],
+        **dyn,
         "timings": t,
         "arms": arms,
         "scaling_exponents": exponents,
@@ -277,6 +321,62 @@ def _measure(
         for key, op, limit in targets
     }  # fmt: skip
     return out
+
+
+def _rival_timing(noisy: Any, settings: Settings) -> float:
+    """One evaluation of the acceleration-based rival [us], from Python, at ``paper-noisy``'s start.
+
+    The same on either backend: the controller is Python.
+    """
+    ctrl = noisy.make_controller("acceleration_based")
+    q, v = noisy.initial_state()
+    ref = noisy.trajectory()(0.5)
+    meas = Measurement(0.5, q, v)
+    x = ctrl.initial_state(meas, ref)
+    t = time_interleaved({"rival": lambda: ctrl.compute(meas, ref, x)}, settings)
+    return float(t["rival"]["median_us"])
+
+
+def _dynamics_timing(backend: str, case: Case, settings: Settings) -> dict[str, Any]:
+    """compute_dynamics' quantities from Python [us] and their Pinocchio floor [us].
+
+    Compiled: :class:`~ffadapt.dynamics.CompiledDynamics` from Python, the floor
+    (``crba``, ``computeCoriolisMatrix``, ``getFrameJacobian``) in a C++ loop. Python:
+    :func:`~ffadapt.dynamics.compute_dynamics` and its Pinocchio calls from Python.
+    """
+    from ..dynamics import CompiledDynamics, compute_dynamics
+
+    robot, q = case.robot, case.q
+    v = case.v + 0.1  # [rad/s, m/s] a moving state: the Coriolis matrix is not zero
+    m, d = robot.inverted_model, robot.inverted_model.createData()
+    fid = m.getFrameId(robot.base_link)
+    if backend == "compiled":
+        dyn = CompiledDynamics(robot)
+        calls = ["crba", "computeCoriolisMatrix", "getFrameJacobian (LOCAL)"]
+        t = time_interleaved({"compute_dynamics": lambda: dyn(q, v)}, settings)
+        floor = time_interleaved_compiled({"floor": lambda n: dyn.time_floor(q, v, n)}, settings)[
+            "floor"
+        ]["median_us"]
+    else:
+        calls = ["crba", "computeCoriolisMatrix", "computeJointJacobians",
+                 "getFrameJacobian (LOCAL)"]  # fmt: skip
+
+        def pinocchio_calls() -> None:
+            pin.crba(m, d, q)
+            pin.computeCoriolisMatrix(m, d, q, v)
+            pin.computeJointJacobians(m, d, q)
+            pin.getFrameJacobian(m, d, fid, pin.LOCAL)
+
+        t = time_interleaved(
+            {"compute_dynamics": lambda: compute_dynamics(robot, q, v), "floor": pinocchio_calls},
+            settings,
+        )
+        floor = t["floor"]["median_us"]
+    return {
+        "compute_dynamics_us": float(t["compute_dynamics"]["median_us"]),
+        "compute_dynamics_floor_us": float(floor),
+        "compute_dynamics_floor_calls": calls,
+    }
 
 
 def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[[int], float]]:
@@ -409,7 +509,25 @@ def format_table(r: dict[str, Any]) -> str:
             "realtime_factor_sampled_1khz_record_every_sample",
             "10.2f",
         ),
-    ]
+        row("user's Python controller (README), continuous",
+            "user_controller_realtime_factor_continuous", "10.2f")
+        + verdicts("user_controller_realtime_factor_continuous"),
+        row("user's Python controller (README), sampled",
+            "user_controller_realtime_factor_sampled_1khz", "10.2f")
+        + verdicts("user_controller_realtime_factor_sampled_1khz"),
+        row("paper-noisy adaptive (sensors, actuators)", "noisy_realtime_factor_sampled_1khz",
+            "10.2f")
+        + verdicts("noisy_realtime_factor_sampled_1khz"),
+        row("paper-noisy acceleration-based (Python)",
+            "acceleration_based_realtime_factor_sampled_1khz", "10.2f"),
+        row("compute_dynamics / its Pinocchio calls", "compute_dynamics_floor_ratio", "10.2f")
+        + verdicts("compute_dynamics_floor_ratio"),
+        "",
+        head + "   [us]",
+        row("compute_dynamics quantities, from Python", "compute_dynamics_us"),
+        row("  their Pinocchio calls", "compute_dynamics_floor_us"),
+        row("acceleration-based rival, one evaluation", "acceleration_based_controller_us"),
+    ]  # fmt: skip
     for c in columns:
         lines += [
             "",

@@ -165,7 +165,8 @@ namespace ffadapt
     Vector6d eta_, etadot_, s_, Lambda_s_;
     MatrixXd H_hat_;
     VectorXd phidot_r_, v_r_, a_r_, v_printed_, b_, rhs_full_, phiddot_r_, s_q_, u_, y_, phidot_c_;
-    VectorXd a_hat_dot_, regressor_u_, tau_inv_;
+    VectorXd a_hat_dot_, regressor_u_, tau_inv_, x_, Hx_;
+    MatrixXd H_em_;
     Eigen::Matrix<double, 6, 2> dls_rhs_;
     Eigen::Matrix<double, Eigen::Dynamic, 2> dls_y_; // (n, 2) solutions
     DampedLeastSquares dls_;

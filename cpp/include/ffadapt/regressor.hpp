@@ -33,7 +33,8 @@ namespace ffadapt
   /// contributes J_k^T [I_k (alpha_k + 1/2 v_k x w_k) + 1/2 (v_k x* I_k w_k + w_k x* I_k v_k)],
   /// linear in its parameters: the bracket is Phi_k pi_k with
   /// Phi_k = bodyRegressor(0, alpha_k + 1/2 v_k x w_k)
-  ///       + 1/4 [bodyRegressor(v_k + w_k, 0) - bodyRegressor(v_k - w_k, 0)]  (polarisation),
+  ///       + 1/4 [bodyRegressor(v_k + w_k, 0) - bodyRegressor(v_k - w_k, 0)]  (polarisation,
+  /// written out as the bilinear form it is: no bodyRegressor call),
   /// and pi_k = M_k a_k (Phi_k M_k is never formed: Phi_k (M_k a_k), M_k^T (Phi_k^T J_k u)). The
   /// known links go through crba and computeCoriolisMatrix on the model in which the uncertain
   /// links are massless.
@@ -84,7 +85,15 @@ namespace ffadapt
     void regressorTranspose(const Eigen::Ref<const VectorXd> & u, Eigen::Ref<VectorXd> out) const;
 
     /// \brief ``H(q)`` with parameters a (any value): H_known + sum_k J_k^T I_k(M_k a_k) J_k.
-    void inertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> out) const;
+    void inertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> out);
+
+    /// \brief The coupling block H_em (6 x n) of H(q) with parameters a, alone: what the
+    ///        controller's DLS inverse needs, without the rest of H.
+    void couplingInertia(const Eigen::Ref<const VectorXd> & a, Eigen::Ref<MatrixXd> H_em);
+
+    /// \brief ``H(q) x`` (nv,) with the parameters of the last inertia() or
+    ///        couplingInertia().
+    void inertiaTimes(const Eigen::Ref<const VectorXd> & x, Eigen::Ref<VectorXd> out) const;
 
     /// \brief (W, [Y; Z]) at the last update for (v_r, a_r) (tests and inspection only).
     void regressor(
@@ -95,7 +104,7 @@ namespace ffadapt
 
     const MatrixXd & H_known() const
     {
-      return H_known_;
+      return data_.M; // symmetrised by update()
     }
     const MatrixXd & C_known() const
     {
@@ -116,14 +125,16 @@ namespace ffadapt
     std::vector<UncertainBody> bodies_;
     int nv_;
 
-    MatrixXd H_known_;              // C_known() is data_.C, left by computeCoriolisMatrix
+    // H_known() is data_.M and C_known() data_.C, left by crba and computeCoriolisMatrix
     std::vector<Matrix6Xd> J_, dJ_; // LOCAL joint Jacobian and its time variation per body
     std::vector<Vector6d> v_k_, w_k_, alpha_k_;
     std::vector<Matrix6x10d> Phi_;      // Phi_k at the last a_r (in pi_k; M_k applied apart)
     std::vector<Matrix6x10d> Phi_quad_; // the quadratic part of Phi_k, at the last v_r
     std::vector<Vector6d> half_vxw_;    // 1/2 v_k x w_k, at the last v_r
     VectorXd v_r_, a_r_, q_, v_;
-    mutable Matrix6Xd IJ_; // workspace of inertia()
+    std::vector<Matrix6d> I_; // the bodies' spatial inertias at the last inertia parameters
+    mutable Matrix6Xd IJ_;    // workspaces of inertia() and couplingInertia()
+    MatrixXd IJm_;
   };
 
 } // namespace ffadapt
