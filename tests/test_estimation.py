@@ -1,0 +1,102 @@
+"""The recursive estimator (R1) on exact rows, its bounded covariance, the gate, bad settings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import momentum_state
+
+from ffadapt.control.estimation import MomentumRLS, RLSSettings, gate
+from ffadapt.exceptions import ConfigError
+
+
+def _run(scenario, rng, settings, N, h_world=None, x0=None):
+    est = MomentumRLS(scenario.regressor, settings, scenario.a_nominal if x0 is None else x0)
+    s = est.initial_state()
+    for _ in range(N):
+        q, v = momentum_state(scenario, rng, h_world)
+        s = est.step(q, v, s)
+    return est, s
+
+
+#: the samples here are independent random states, not a motion: a 1 Hz filter would average
+#: them away, so these tests filter at 200 Hz (the filtered relation is exact at any cut-off)
+CUTOFF = 200.0
+
+
+def test_exact_rows_give_the_posterior_identity(practical, rng):
+    """With exact rows, Omega (x_hat - a) = Omega_0 (x0 - a): only the prior pulls."""
+    st = RLSSettings(
+        control_period=1e-3, velocity_std=(1.0,) * 13, noise_update_period=1e-3, cutoff=CUTOFF
+    )
+    est, s = _run(practical, rng, st, 300)
+    x = est.estimate(s)
+    Om, Om0 = est.information(s), np.diag(est.prior_std**-2.0)
+    lhs = Om @ (x - practical.a_true)
+    rhs = Om0 @ (est.x0 - practical.a_true)
+    # Omega grows to ~1e10 over 300 random samples: the identity holds to ~1e-12 of |Omega x|
+    assert np.allclose(lhs, rhs, atol=1e-11 * np.abs(Om @ x).max())
+    assert est.failures(s) == 0
+
+
+def test_momentum_is_estimated_with_the_parameters(practical, rng):
+    h = np.array([2.0, 1.0, -1.0, 3.0, -2.0, 1.5])
+    # a wide prior (so that it hardly pulls) and the plug-in noise model: the posterior-averaged
+    # one (R2) would, rightly, make the rows as uncertain as a 1e4 kg prior makes them
+    # (velocity noise 1e-3: the weights S^-1 ~1e6 times those of unit noise, so that the
+    # information dwarfs the prior's 1e-8)
+    st = RLSSettings(
+        control_period=1e-3,
+        velocity_std=(1e-3,) * 13,
+        estimate_momentum=True,
+        prior_std=(1e4,) * 20,
+        momentum_prior_std=(1e4,) * 6,
+        noise_model="plug-in",
+        cutoff=CUTOFF,
+        noise_update_period=1e-3,
+    )
+    est, s = _run(practical, rng, st, 300, h_world=h)
+    x = est.estimate(s)
+    Om, Om0 = est.information(s), np.diag(est.prior_std**-2.0)
+    truth = np.concatenate([practical.a_true, h])
+    assert np.allclose(Om @ (x - truth), Om0 @ (est.x0 - truth), atol=1e-11 * np.abs(Om @ x).max())
+    # the prior's pull Omega^-1 Omega_0 (x0 - truth): smallest information ~1 against 1e-8
+    assert np.allclose(x[20:], h, atol=1e-5)
+    assert np.allclose(x[:20], practical.a_true, atol=1e-4)
+
+
+def test_forgetting_keeps_the_covariance_below_the_prior(practical, rng):
+    st = RLSSettings(control_period=1e-3, velocity_std=(1.0,) * 13, forgetting=0.9, cutoff=CUTOFF)
+    est, s = _run(practical, rng, st, 50)
+    Om, Om0 = est.information(s), np.diag(est.prior_std**-2.0)
+    # Omega - Omega_0 >= 0 is a sum of PSD terms; round-off ~1e-16 of |Omega|
+    assert np.linalg.eigvalsh(Om - Om0)[0] >= -1e-12 * np.abs(Om).max()
+
+
+def test_gate_takes_the_estimate_where_informed_only():
+    x0, x = np.zeros(3), np.array([1.0, 2.0, 3.0])
+    prior = np.ones(3)
+    assert np.allclose(gate(x, x0, np.diag([1e-4, 1e-4, 1e-4]), prior, 0.1)[0], x)
+    assert np.allclose(gate(x, x0, np.eye(3), prior, 0.1)[0], x0)
+    out, n = gate(x, x0, np.diag([1e-4, 1.0, 1e-4]), prior, 0.1)
+    assert n == 2 and np.allclose(out, [1.0, 0.0, 3.0])
+    with pytest.raises(ConfigError, match="threshold"):
+        gate(x, x0, np.eye(3), prior, 1.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"forgetting": 0.0},
+        {"forgetting": 1.5},
+        {"cutoff": 500.0},  # Nyquist of 1 kHz
+        {"cutoff": -1.0},
+        {"velocity_std": (-1.0,) * 13},
+        {"noise_model": "oracle"},
+        {"noise_update_period": 1.5e-3},  # not a multiple of 1 ms
+    ],
+)
+def test_bad_settings_are_refused(kwargs):
+    base = {"control_period": 1e-3, "velocity_std": (1.0,) * 13}
+    with pytest.raises(ConfigError):
+        RLSSettings(**{**base, **kwargs})
