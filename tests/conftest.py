@@ -120,3 +120,29 @@ def rkmk4_step(
 def rk4_step():
     """The integrator step :func:`rkmk4_step` (a fixture so that test modules share it)."""
     return rkmk4_step
+
+
+def momentum_state(scenario, rng: np.random.Generator, h_world: np.ndarray | None = None):
+    """A random inverted-chain state whose world momentum (true model) is ``h_world`` (default 0).
+
+    Random configuration and joint rates; the end-effector twist solves the momentum
+    equation ``H_e xdot_e + H_em phidot = X(q) h`` (eq. 4 with the world-to-root map).
+    """
+    from ffadapt.dynamics.momentum import world_to_root_momentum_map
+
+    robot = scenario.robot
+    qb, vb = robot.random_state(rng, velocity_scale=0.1)
+    q, v = robot.to_inverted(qb, vb)
+    model = scenario.plant_model()
+    H = pin.crba(model, model.createData(), q)
+    L = np.zeros(6) if h_world is None else world_to_root_momentum_map(q[:7]) @ h_world
+    v[:6] = np.linalg.solve(H[:6, :6], L - H[:6, 6:] @ v[6:])
+    return q, v
+
+
+@pytest.fixture(scope="session")
+def practical():
+    """The ``practical`` scenario, built once (tests must not modify its robot or regressor)."""
+    from ffadapt.scenarios import get_scenario
+
+    return get_scenario("practical")

@@ -10,6 +10,7 @@ import pytest
 
 from ffadapt.analysis import load_run
 from ffadapt.cli import main
+from ffadapt.scenarios.scenario import RUN_LABELS
 
 SHORT = ["--duration", "0.05", "--quiet"]
 
@@ -165,20 +166,24 @@ def test_an_interrupted_run_is_kept(tmp_path: Path, sig: str, code: int) -> None
 
 
 def test_paper_noisy_writes_one_run_per_controller(tmp_path: Path) -> None:
-    """paper-noisy: adaptive/, acceleration_based/ and non_adaptive/, each in summary.json
-    with the same metrics, its saturated-sample count and what the controller measured."""
+    """paper-noisy: one directory per label of RUN_LABELS, each in summary.json with the
+    same metrics, its saturated-sample count and what the controller measured."""
     out = tmp_path / "noisy"
     assert main(["simulate", "--scenario", "paper-noisy", "--duration", "0.1", "--quiet",
                  "--out", str(out)]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text(), parse_constant=_no_constants)
-    labels = ("adaptive", "acceleration_based", "non_adaptive")
-    assert tuple(summary["runs"]) == labels
-    for label in labels:
+    assert tuple(summary["runs"]) == RUN_LABELS
+    expected = {
+        "adaptive": "AdaptiveController",
+        "non_adaptive": "AdaptiveController",
+        "acceleration_based": "AccelerationBasedController",
+        "momentum_identification": "MomentumIdentificationController",
+        "composite": "CompositeAdaptiveController",
+    }
+    for label in RUN_LABELS:
         run = load_run(out / label / "trajectory.npz")
         entry = summary["runs"][label]
-        assert run.metadata["controller"] == (
-            "AccelerationBasedController" if label == "acceleration_based" else "AdaptiveController"
-        )
+        assert run.metadata["controller"] == expected[label]
         assert entry["saturated_samples"] == run.metadata["saturated_samples"] == 0
         assert entry["final_second_rms_position_error"] > 0
         assert run.phi_measured is not None and run.tau_commanded is not None

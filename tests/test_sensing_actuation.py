@@ -208,10 +208,13 @@ def test_noisy_sensors_reach_the_controller_not_the_plant(practical) -> None:
 
 
 def test_acceleration_based_rival_identifies_the_parameters_with_exact_measurements() -> None:
-    """With exact measurements (and so no filter: a cut-off of 10 kHz) the acceleration-based
-    estimator identifies the masses, the target's centre of mass and principal inertias from
-    the dynamics of an exciting trajectory within 2 s (measured: 0.2 % on the masses; the
-    paper's law (13) moves the target mass by a few kg in that time)."""
+    """With exact measurements and a wide differentiator (2nd-order Butterworth at 200 Hz,
+    so the filtered rows satisfy the dynamics to ~(1 Hz / 200 Hz)^2) and a residual sigma of
+    0.01 the acceleration-based estimator identifies the masses, the target's centre of mass
+    and principal inertias from an exciting trajectory within 2 s (measured: 0.01 kg, 9 um,
+    0.012 kg m^2; tolerances ~10x that). Its rows pair the bilinear derivative at a sample
+    with the torque at that instant (the mean of the two intervals'); pairing it with the
+    earlier interval's torque alone measured 1.1 kg, 2.5 mm and 0.8 kg m^2."""
     from ffadapt.control import AccelerationBasedController
     from ffadapt.dynamics.parameters import describe
     from ffadapt.scenarios import practical_sampled_scenario
@@ -222,15 +225,17 @@ def test_acceleration_based_rival_identifies_the_parameters_with_exact_measureme
     sc = sc.replace(circle={**sc.circle, "excitation": ex})
     ctrl = AccelerationBasedController(
         sc.robot, sc.gains, sc.a_nominal, control_period=PERIOD, regressor=sc.regressor,
-        nullspace_gain=sc.nullspace_gain, centering_gain=sc.centering_gain, filter_cutoff=1e4,
+        nullspace_gain=sc.nullspace_gain, centering_gain=sc.centering_gain, cutoff=200.0,
+        residual_std=(0.01, 0.01),
     )  # fmt: skip
-    res = simulate(sc, controller=ctrl, duration=2.0)
+    res = simulate(sc, controller=ctrl, duration=2.0, record_controller_state=True)
     assert res.complete, res.message
-    est, true = describe(res.run.a_hat[-1]), describe(sc.a_true)
+    assert res.run.a_identified is not None
+    est, true = describe(res.run.a_identified[-1]), describe(sc.a_true)
     for body in ("base", "target"):
-        assert est[body]["mass"] == pytest.approx(true[body]["mass"], rel=0.01), body
-    np.testing.assert_allclose(est["target"]["com"], true["target"]["com"], atol=3e-3)  # [m]
-    np.testing.assert_allclose(est["target"]["inertia"], true["target"]["inertia"], atol=0.5)
+        assert est[body]["mass"] == pytest.approx(true[body]["mass"], rel=1e-3), body
+    np.testing.assert_allclose(est["target"]["com"], true["target"]["com"], atol=1e-4)  # [m]
+    np.testing.assert_allclose(est["target"]["inertia"], true["target"]["inertia"], atol=0.1)
 
 
 def test_saturated_samples_are_counted_into_the_summary(practical, tmp_path) -> None:

@@ -12,14 +12,20 @@ from .excitation import (
     scaled_parameter_errors,
     weighted_parameter_error,
 )
+from .identifiability import IdentifiabilityReport, identifiability_report
+from .identification import MomentumFit, identify_run
 from .metrics import orientation_error_angle, position_error, summarize
 from .runfile import RUN_FILE_NAME, STOP_REASONS, Run, load_run, save_run
 
 __all__ = [
     "RUN_FILE_NAME",
     "STOP_REASONS",
+    "IdentifiabilityReport",
+    "MomentumFit",
     "Run",
     "excitation_measure",
+    "identifiability_report",
+    "identify_run",
     "load_run",
     "motion_regressors",
     "orientation_error_angle",

@@ -30,6 +30,13 @@ STYLE = {
         "ls": "-.",
         "label": "acceleration-based",
     },
+    "momentum_identification": {
+        "color": "tab:orange",
+        "lw": 1.2,
+        "ls": ":",
+        "label": "momentum identification",
+    },
+    "composite": {"color": "tab:brown", "lw": 1.2, "ls": (0, (5, 1)), "label": "composite"},
 }
 
 

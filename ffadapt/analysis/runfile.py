@@ -122,6 +122,8 @@ class Run:
     phi_measured: np.ndarray | None = None
     dphi_measured: np.ndarray | None = None
     tau_commanded: np.ndarray | None = None
+    a_identified: np.ndarray | None = None
+    momentum_estimate: np.ndarray | None = None
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: object = "<run>") -> Run:

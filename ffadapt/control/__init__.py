@@ -4,10 +4,15 @@
 Imports only :mod:`ffadapt.dynamics`, :mod:`ffadapt.robot` and the foundation.
 """  # noqa: D205
 
-from .acceleration_based import AccelerationBasedController
+from .acceleration_based import AccelerationBasedController, DynamicsRLS, DynamicsRLSSettings
 from .adaptive import READINGS, AdaptiveController
+from .composite import CompositeAdaptiveController
 from .controller import Controller, ControlOutput
+from .estimation import MomentumRLS, RLSSettings, gate
 from .gains import GAIN_SETS, Gains
+from .identifying import IdentifyingController
+from .momentum_identification import MomentumIdentificationController
+from .observer import MomentumObserver
 from .signals import Measurement, Reference
 
 __all__ = [
@@ -15,9 +20,18 @@ __all__ = [
     "READINGS",
     "AccelerationBasedController",
     "AdaptiveController",
+    "CompositeAdaptiveController",
     "ControlOutput",
     "Controller",
+    "DynamicsRLS",
+    "DynamicsRLSSettings",
     "Gains",
+    "IdentifyingController",
     "Measurement",
+    "MomentumIdentificationController",
+    "MomentumObserver",
+    "MomentumRLS",
+    "RLSSettings",
     "Reference",
+    "gate",
 ]

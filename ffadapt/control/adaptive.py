@@ -117,6 +117,7 @@ class AdaptiveController(Controller):
                 f"the robot has n={self.n}, p={self.p}"
             )
         self.gains = gains
+        self._Gamma = gains.Gamma
         self.a_hat0 = check_vector(a_hat0, self.p, "a_hat0").copy()
         self.adapt = bool(adapt)
         self.reading = reading
@@ -137,7 +138,20 @@ class AdaptiveController(Controller):
     # ------------------------------------------------------------------ interface
     def state_size(self) -> int:
         """Size of the state: p (``a_hat``), plus n (``phidot_r``) in the exact reading."""
+        return self.law_state_size
+
+    @property
+    def law_state_size(self) -> int:
+        """Size of the state of eqs. (9)-(14) alone: what :meth:`compute` takes.
+
+        A subclass that keeps more state (an estimator, a filter) calls
+        ``super().compute`` with this many entries of its own state.
+        """
         return self.p + (self.n if self.reading == "exact" else 0)
+
+    def lyapunov_weight(self, state: np.ndarray) -> np.ndarray:
+        """Γ = (Γ⁻¹)⁻¹ (p, p): the exact reading certifies ``V`` with ``1/2 ã^T Γ ã``."""
+        return self._Gamma
 
     def parameter_estimate(self, state: np.ndarray) -> np.ndarray:
         """(p,) the estimate ``a_hat``, the first ``p`` entries of ``state``."""
@@ -183,7 +197,7 @@ class AdaptiveController(Controller):
         """
         p = self.p
         q, v = self.check_measurement(measurement)
-        state = check_vector(state, self.state_size(), "state")
+        state = check_vector(state, self.law_state_size, "state")
         a_hat = state[:p]
         phidot = v[6:]
 

@@ -57,5 +57,36 @@ class Controller(abc.ABC):
         """Torques and state derivative at one instant."""
 
     def parameter_estimate(self, state: np.ndarray) -> np.ndarray | None:
-        """The parameter estimate held in ``state`` (None if the controller has none)."""
+        """The parameter estimate held in ``state`` (None if the controller has none).
+
+        The estimate the torque uses: the run file's ``a_hat``.
+        """
+        return None
+
+    def identified_estimate(self, state: np.ndarray) -> np.ndarray | None:
+        """(p,) an identifier's own estimate, where it differs from the one the torque uses.
+
+        E.g. the raw estimate of a momentum identifier whose torque uses a gated,
+        consistent version of it; the run file's ``a_identified`` (group ``estimator``).
+        None if the controller identifies nothing of its own.
+        """
+        return None
+
+    def momentum_estimate(self, state: np.ndarray) -> np.ndarray | None:
+        """(6,) the estimated world momentum (linear, angular about the world origin).
+
+        The run file's ``momentum_estimate`` (group ``estimator``); None if the controller
+        estimates none.
+        """
+        return None
+
+    def lyapunov_weight(self, state: np.ndarray) -> np.ndarray | None:
+        """(d, d) the weight of the parameter term of the Lyapunov function the law certifies.
+
+        The certified function is ``V = 1/2 s_full^T H s_full + 1/2 x̃^T G x̃`` with
+        ``x̃ = [a - a_hat; h - h_hat]`` (``h`` the world momentum, when :meth:`momentum_estimate`
+        gives one and ``d = p + 6``), ``s_full = v_r - v``; the simulator records it as
+        ``lyapunov`` (and the paper's eq. 15 as ``lyapunov_paper``). None: the law certifies
+        none (nothing is recorded).
+        """
         return None

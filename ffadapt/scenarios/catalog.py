@@ -16,16 +16,17 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..control.gains import GAIN_SETS, Gains
-from ..dynamics.parameters import physical_to_dynamic
+from ..dynamics.parameters import dynamic_to_physical, physical_to_dynamic
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..sim.actuators import ActuatorModel
 from ..sim.navigation import ServicerSensors
 from ..sim.trajectory import Excitation
-from ..validation import brief
+from ..validation import brief, check_vector, real
 from . import paper
 from .scenario import RUN_LABELS, Scenario, planned_parameters
 
@@ -201,6 +202,51 @@ def paper_noisy_scenario(**options: Any) -> Scenario:
     )
 
 
+#: the tumble of ``paper-tumbling``: 5 deg/s about this world axis (normalised), which makes
+#: 55, 78 and 38 deg with the end-effector frame's x, y and z axes at the start (aligned with
+#: none of them)
+TUMBLE_RATE = float(np.deg2rad(5.0))  # [rad/s]
+TUMBLE_AXIS = (1.0, -1.0, 1.0)
+
+
+def tumbling_momentum(
+    scenario: Scenario, rate: float = TUMBLE_RATE, axis: tuple[float, float, float] = TUMBLE_AXIS
+) -> np.ndarray:
+    """(6,) the world momentum of the scenario's true target tumbling before the grasp.
+
+    The chaser at rest, the target spinning at ``rate`` [rad/s] about ``axis`` (world) about
+    its centre of mass, which is at rest: ``h = [0; R I_c R^T omega]`` (linear; angular about
+    the world origin), ``I_c`` the true target's inertia about its centre of mass and ``R`` its
+    orientation at the start. A rigid capture with the joints held conserves it.
+    """
+    rate = real(rate, "rate")
+    ax = check_vector(axis, 3, "axis")
+    if not (np.isfinite(rate) and np.linalg.norm(ax) > 0):
+        raise ConfigError(f"tumble: rate {rate!r} rad/s and axis {axis!r} must be finite, non-zero")
+    robot = scenario.robot
+    if robot.target_link is None:
+        raise ConfigError("tumble: the scenario's robot has no target link")
+    q_b = robot.base_configuration(scenario.base_pose0, scenario.phi0)
+    m, d = robot.base_model, robot.base_data
+    pin.framesForwardKinematics(m, d, q_b)
+    R = d.oMf[m.getFrameId(robot.target_link)].rotation
+    _, _, I_c = dynamic_to_physical(scenario.a_true[10:20])
+    omega = rate * ax / np.linalg.norm(ax)
+    return np.concatenate([np.zeros(3), R @ I_c @ R.T @ omega])
+
+
+def paper_tumbling_scenario(**options: Any) -> Scenario:
+    """:func:`paper_noisy_scenario` with a target that tumbled when it was grasped.
+
+    5 deg/s about an axis aligned with none of the end-effector's
+    (:data:`TUMBLE_RATE`, :data:`TUMBLE_AXIS`): the total momentum is not zero (1.8 kg m²/s
+    for the paper's target) and unknown to the controllers, which estimate it with the
+    parameters where they identify (:meth:`~ffadapt.scenarios.Scenario.make_controller`).
+    """
+    sc = paper_noisy_scenario(**options)
+    return sc.replace(name="paper-tumbling", initial_momentum=tumbling_momentum(sc))
+
+
 #: the excitation of ``paper-excited``: 2 cm of radius at 0.1 Hz, 0.03, 0.03 and 0.06 rad about
 #: the end-effector's x, y and z axes at 0.11, 0.17 and 0.23 Hz (incommensurate, so that the
 #: directions mix); larger amplitudes brought the target within 2 cm of the base
@@ -241,6 +287,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "random-target": random_target_scenario,
     "paper-noisy": paper_noisy_scenario,
     "paper-excited": paper_excited_scenario,
+    "paper-tumbling": paper_tumbling_scenario,
 }
 
 

@@ -72,8 +72,13 @@ def plan_run(
     record_dt: float | None = None,
     check_limits: bool = True,
     backend: str = "auto",
+    record_controller_state: bool = False,
 ) -> RunPlan:
     """Resolve and check a run of ``scenario`` (the arguments of :func:`simulate`).
+
+    ``record_controller_state`` keeps the controller's state at every row
+    (:attr:`~ffadapt.sim.SimulationResult.controller_state`), which the Python loop does: the
+    backend ``"auto"`` then takes it, ``"compiled"`` is refused.
 
     Raises:
         ConfigError: a bad argument or setting, sensing that needs another mode, or a
@@ -92,6 +97,12 @@ def plan_run(
     ctrl = scenario.controller(adapt=bool(adapt)) if controller is None else controller
     trajectory = scenario.trajectory()
     chosen = resolve_backend(backend, ctrl, trajectory, scenario.sensors, scenario.actuators)
+    if record_controller_state and chosen == "compiled":
+        if backend == "compiled":
+            raise ConfigError(
+                "backend 'compiled' does not keep the controller's state; use 'python' or 'auto'"
+            )
+        chosen = "python"
     loop: Simulator | CompiledSimulator
     if chosen == "compiled":
         loop = CompiledSimulator(
@@ -102,7 +113,7 @@ def plan_run(
         loop = Simulator(
             scenario.robot, scenario.plant_model(), ctrl, trajectory, settings,
             a_true=scenario.a_true, sensors=scenario.sensors, sensor_seed=scenario.sensor_seed,
-            actuators=scenario.actuators,
+            actuators=scenario.actuators, record_controller_state=record_controller_state,
         )  # fmt: skip
     return RunPlan(scenario, ctrl, settings, chosen, trajectory, loop)
 
@@ -121,6 +132,7 @@ def simulate(
     check_limits: bool = True,
     extra_metadata: dict[str, object] | None = None,
     backend: str = "auto",
+    record_controller_state: bool = False,
 ) -> SimulationResult:
     """Run a scenario (:class:`ffadapt.scenarios.Scenario`) with the paper's or a given controller.
 
@@ -153,6 +165,8 @@ def simulate(
             :class:`~ffadapt.control.AdaptiveController` on a plain circle with exact
             sensing) or ``"auto"`` (compiled where it is built and can run the loop, else
             Python). Both give the same run to round-off; the one used is in the metadata.
+        record_controller_state: keep the controller's state at every row in the result
+            (``controller_state``; Python loop).
 
     Returns:
         A :class:`~ffadapt.sim.SimulationResult` whose ``run`` is the validated
@@ -167,7 +181,7 @@ def simulate(
     plan = plan_run(
         scenario, adapt, controller=controller, duration=duration, dt=dt, mode=mode,
         control_rate=control_rate, record_dt=record_dt, check_limits=check_limits,
-        backend=backend,
+        backend=backend, record_controller_state=record_controller_state,
     )  # fmt: skip
     return plan.run(progress=progress, extra_metadata=extra_metadata)
 
@@ -183,8 +197,9 @@ def _execute(
     result = plan.simulator.run(q0, v0, progress=progress)
     arrays = result.arrays
     p = len(sc.a_true)
-    if arrays["a_hat"].shape[1] != p:  # a controller without estimates
-        arrays["a_hat"] = np.full((arrays["t"].shape[0], p), np.nan)
+    for key in ("a_hat", "a_identified"):  # a controller without estimates: NaN
+        if key in arrays and arrays[key].shape[1] != p:
+            arrays[key] = np.full((arrays["t"].shape[0], p), np.nan)
     arrays["excitation"] = _run_excitation(sc, arrays)
     # the clearance rows and the closest approach {"distance_m", "pair", "t"}: a function of
     # the recorded configurations, whichever backend made the rows

@@ -19,20 +19,43 @@ import pinocchio as pin
 
 from ..control.acceleration_based import AccelerationBasedController
 from ..control.adaptive import AdaptiveController
+from ..control.composite import CompositeAdaptiveController
+from ..control.controller import Controller
+from ..control.estimation import RLSSettings
 from ..control.gains import Gains
+from ..control.momentum_identification import MomentumIdentificationController
+from ..dynamics.momentum import world_to_root_momentum_map
 from ..dynamics.parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..sim.actuators import ActuatorModel
-from ..sim.sensors import Sensors
+from ..sim.sensors import SensorNoise, Sensors
 from ..sim.settings import MAX_STEPS, RunSettings
 from ..sim.trajectory import InclinedCircle
 from ..validation import check_type, check_vector, real
 
 #: the runs a comparison may hold: the paper's adaptive controller, the acceleration-based
 #: rival (:mod:`ffadapt.control.acceleration_based`) and the non-adaptive baseline
-RUN_LABELS = ("adaptive", "acceleration_based", "non_adaptive")
+RUN_LABELS = (
+    "adaptive",
+    "acceleration_based",
+    "momentum_identification",
+    "composite",
+    "non_adaptive",
+)
+
+#: the acceleration-based rival's settings in the scenarios: the best of the tuning sweep at
+#: x1 the servicer's noise (docs/studies.md; ``python scripts/rival_tuning.py``)
+ACCELERATION_BASED_SETTINGS: dict[str, Any] = {
+    "cutoff": 1.0,
+    "residual_std": (30.0, 30.0),
+    "forgetting": 1.0,
+    "gate_threshold": 0.1,
+    "update_period": 0.01,
+}
+#: the momentum identifier's settings in the scenarios (its estimate moves every 10 ms)
+MOMENTUM_IDENTIFICATION_SETTINGS: dict[str, Any] = {"update_period": 0.01}
 
 
 def planned_parameters(
@@ -92,6 +115,9 @@ class Scenario:
             (:mod:`ffadapt.analysis.excitation`).
         runs: the controllers ``ffadapt simulate`` compares, by label
             (:data:`RUN_LABELS`, :meth:`Scenario.make_controller`).
+        initial_momentum: (6,) the system's world momentum at the start [kg m/s, kg m^2/s]
+            (linear, angular about the world origin), e.g. of a target that tumbled when it
+            was grasped; None: at rest (zero). The controllers are not given its value.
     """
 
     name: str
@@ -116,6 +142,7 @@ class Scenario:
     actuators: ActuatorModel | None = None
     excitation_window: float = 5.0
     runs: tuple[str, ...] = ("adaptive", "non_adaptive")
+    initial_momentum: np.ndarray | None = field(default=None, compare=False)
     regressor: Regressor = field(compare=False, repr=False, default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
@@ -161,6 +188,12 @@ class Scenario:
             or self.sensor_seed < 0
         ):
             raise ConfigError(f"sensor_seed = {self.sensor_seed!r}: expected a whole number >= 0")
+        if self.initial_momentum is not None:
+            object.__setattr__(
+                self,
+                "initial_momentum",
+                check_vector(self.initial_momentum, 6, "initial_momentum").copy(),
+            )
         check_type(self.runs, tuple, "runs")
         unknown = [r for r in self.runs if r not in RUN_LABELS]
         if not self.runs or unknown:
@@ -225,10 +258,23 @@ class Scenario:
         )  # fmt: skip
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Inverted-chain state at rest (zero momentum) at ``phi0``, ``base_pose0``."""
+        """Inverted-chain state at ``phi0``, ``base_pose0``, joints still.
+
+        At rest (zero momentum), or, with an :attr:`initial_momentum` ``h``, the whole robot
+        moving as one rigid body with that momentum: ``H_e xdot_e = X(q) h`` (eq. 4 in the
+        end-effector frame, ``X`` :func:`~ffadapt.dynamics.momentum.world_to_root_momentum_map`;
+        ``H_e`` of the true plant), as a rigid capture with the joints held leaves it.
+        """
         q_b = self.robot.base_configuration(self.base_pose0, self.phi0)
         q_i, _ = self.robot.to_inverted(q_b)
-        return q_i, np.zeros(self.robot.inverted_model.nv)
+        v = np.zeros(self.robot.inverted_model.nv)
+        if self.initial_momentum is not None:
+            model = self.plant_model()
+            H_e = pin.crba(model, model.createData(), q_i)[:6, :6]
+            v[:6] = np.linalg.solve(
+                H_e, world_to_root_momentum_map(q_i[:7]) @ self.initial_momentum
+            )
+        return q_i, v
 
     def trajectory(self) -> InclinedCircle:
         """The desired circle, starting at the initial end-effector pose."""
@@ -258,32 +304,89 @@ class Scenario:
         )
 
     def make_controller(
-        self, label: str, control_rate: float | None = None
-    ) -> AdaptiveController | AccelerationBasedController:
+        self, label: str, control_rate: float | None = None, **options: Any
+    ) -> Controller:
         """The controller of a comparison's run ``label`` (:data:`RUN_LABELS`).
 
-        The paper's adaptive one, its non-adaptive baseline, or the acceleration-based
-        rival (sampled mode: it needs the control rate [Hz], default the scenario's).
+        * ``adaptive``, ``non_adaptive``: the paper's controller and its baseline
+          (:meth:`controller`);
+        * ``acceleration_based``: the rival the paper argues against, identifying the
+          parameters from differentiated velocities and applied torques
+          (:class:`~ffadapt.control.AccelerationBasedController`; its settings
+          :data:`ACCELERATION_BASED_SETTINGS`, the best of the tuning sweep of docs/studies.md);
+        * ``momentum_identification``: the paper's torque law on the estimate identified
+          from the momentum equation (:class:`~ffadapt.control.MomentumIdentificationController`);
+        * ``composite``: the paper's law (13) with the momentum prediction error added, the
+          least-squares gain of Slotine and Li
+          (:class:`~ffadapt.control.composite.CompositeAdaptiveController`).
+
+        The identifying controllers run in sampled mode, at ``control_rate`` [Hz] (default
+        the scenario's); their noise model is the sensors' velocity noise
+        (:meth:`~ffadapt.sim.sensors.Sensors.velocity_noise_std`), the torque aligned with
+        the sensors' latency; they also estimate the world momentum when the scenario starts
+        with one (:attr:`initial_momentum`: the controllers know that the target tumbled,
+        not how fast). ``options`` go to the controller's constructor (its settings).
         """
         if label == "adaptive":
-            return self.controller(adapt=True)
+            return self.controller(adapt=True, **options)
         if label == "non_adaptive":
-            return self.controller(adapt=False)
+            return self.controller(adapt=False, **options)
+        if label not in RUN_LABELS:
+            raise ConfigError(f"unknown run {label!r}; known: {RUN_LABELS}")
+        rate = self.control_rate if control_rate is None else control_rate
+        if rate is None:
+            raise ConfigError(
+                f"the {label.replace('_', '-')} controller needs sampled mode and a control rate"
+            )
+        period = 1.0 / real(rate, "control_rate")
+        law: dict[str, Any] = {
+            "reading": self.reading,
+            "dls_damping": self.dls_damping,
+            "nullspace_gain": self.nullspace_gain,
+            "centering_gain": self.centering_gain,
+            "regressor": self.regressor,
+        }
+        estimate_momentum = self.initial_momentum is not None
         if label == "acceleration_based":
-            rate = self.control_rate if control_rate is None else control_rate
-            if rate is None:
-                raise ConfigError(
-                    "the acceleration-based controller needs sampled mode and a control rate"
-                )
             saturating = self.actuators is not None and self.actuators.saturate
             return AccelerationBasedController(
-                self.robot, self.gains, self.a_nominal, control_period=1.0 / rate,
+                self.robot, self.gains, self.a_nominal, control_period=period,
+                sensor_latency=int(getattr(self.sensors, "latency", 0)),
                 effort_limits=self.robot.limits.effort if saturating else None,
-                reading=self.reading, dls_damping=self.dls_damping,
-                nullspace_gain=self.nullspace_gain, centering_gain=self.centering_gain,
-                regressor=self.regressor,
+                **{**ACCELERATION_BASED_SETTINGS, **options}, **law,
             )  # fmt: skip
-        raise ConfigError(f"unknown run {label!r}; known: {RUN_LABELS}")
+        noise = self.velocity_noise(period)
+        if label == "momentum_identification":
+            controller_keys = ("gate_threshold", "apply_period", "projection")
+            kwargs = {k: options.pop(k) for k in controller_keys if k in options}
+            settings = RLSSettings(
+                control_period=period, velocity_std=tuple(noise),
+                estimate_momentum=estimate_momentum,
+                **{**MOMENTUM_IDENTIFICATION_SETTINGS, **options},
+            )  # fmt: skip
+            return MomentumIdentificationController(
+                self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
+            )
+        # composite: the least-squares gain, the noise model's weight, projected
+        defaults: dict[str, Any] = {
+            "gain": "least-squares", "rate_limit": 200.0, "velocity_std": noise,
+            "control_period": period, "projection": True,
+            "momentum": "estimate" if estimate_momentum else "zero",
+        }  # fmt: skip
+        return CompositeAdaptiveController(
+            self.robot, self.gains, self.a_nominal, **{**defaults, **options}, **law
+        )
+
+    def velocity_noise(self, control_period: float) -> np.ndarray:
+        """(6+n,) the velocity noise the identifying controllers assume.
+
+        The scenario's sensors' (:meth:`~ffadapt.sim.sensors.Sensors.velocity_noise_std`,
+        in the 1 Hz band of the identifiers' row filters), or, with exact measurements, the
+        white levels of :meth:`~ffadapt.sim.sensors.SensorNoise.servicer` (exact data fit
+        any weighting; only the ratios between the components matter then).
+        """
+        sensors = self.sensors if self.sensors is not None else SensorNoise.servicer()
+        return np.asarray(sensors.velocity_noise_std(self.robot, control_period), dtype=float)
 
     def true_urdf_xml(self) -> str:
         """The base-rooted URDF with the uncertain links' inertials set to ``a_true``."""

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -80,6 +81,9 @@ class Simulator:
         actuators: saturation, noise and lag between command and applied torque
             (:class:`~ffadapt.sim.actuators.ActuatorModel`; noise and lag need sampled mode), or
             None for the command applied as it is.
+        record_controller_state: also keep the controller's state at every recorded row
+            (:attr:`~ffadapt.sim.recording.SimulationResult.controller_state`; not part of
+            the run file).
     """
 
     def __init__(
@@ -94,6 +98,7 @@ class Simulator:
         sensors: Sensors | None = None,
         sensor_seed: int = 0,
         actuators: ActuatorModel | None = None,
+        record_controller_state: bool = False,
     ) -> None:
         """Check the arguments; allocate the plant's Data and the torque buffer."""
         check_type(settings, RunSettings, "settings")
@@ -122,10 +127,9 @@ class Simulator:
         self.substeps = settings.substeps
         self.record_every = settings.record_every
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=float)
-        self._Gamma = None
-        gains = getattr(controller, "gains", None)
-        if gains is not None and self.a_true is not None:
-            self._Gamma = gains.Gamma
+        self._h_true = np.zeros(6)  # the world momentum, set at the start of a run
+        self.record_controller_state = bool(record_controller_state)
+        self._states: list[np.ndarray] = []
         self._tau_full = np.zeros(plant_model.nv)
         n = robot.n
         lo, hi = robot.limits.lower, robot.limits.upper
@@ -293,19 +297,30 @@ class Simulator:
         d["ee_twist"][k] = world_aligned(q[:7], v[:6])
         d["ee_pose_des"][k] = ref.pose
         d["ee_twist_des"][k] = ref.twist
-        a_hat = self.controller.parameter_estimate(xc)
+        ctrl = self.controller
+        a_hat = ctrl.parameter_estimate(xc)
         if a_hat is not None and d["a_hat"].shape[1] == len(a_hat):
             d["a_hat"][k] = a_hat
-        if self._Gamma is not None and out.reference_velocity is not None and a_hat is not None:
+        h_hat = ctrl.momentum_estimate(xc)
+        if "a_identified" in d:
+            a_id = ctrl.identified_estimate(xc)
+            if a_id is not None and d["a_identified"].shape[1] == len(a_id):
+                d["a_identified"][k] = a_id
+            if h_hat is not None:
+                d["momentum_estimate"][k] = h_hat
+        W = None if self.a_true is None or a_hat is None else ctrl.lyapunov_weight(xc)
+        if W is not None and out.reference_velocity is not None and a_hat is not None:
+            error = cast(np.ndarray, self.a_true) - a_hat
+            if h_hat is not None and W.shape[0] == error.size + 6:
+                error = np.concatenate([error, self._h_true - h_hat])
             V, V_paper = lyapunov_functions(
-                pin.crba(self.plant, self.pdata, q),
-                out.reference_velocity - v,
-                self.a_true - a_hat,
-                self._Gamma,
+                pin.crba(self.plant, self.pdata, q), out.reference_velocity - v, error, W
             )
             d["lyapunov"][k] = V
             d["lyapunov_paper"][k] = V_paper
         d["momentum"][k] = world_momentum(self.plant, self.pdata, q, v)
+        if self.record_controller_state:
+            self._states.append(np.array(xc, dtype=float))
         rec.k += 1
 
     def _check(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> None:
@@ -354,11 +369,20 @@ class Simulator:
         probe = self.controller.parameter_estimate(np.zeros(self.controller.state_size()))
         if probe is not None:
             p = len(probe)
-        groups = ("sensors",) * (self.sensors is not None) + ("actuators",) * (
-            self.actuators is not None
+        zeros = np.zeros(self.controller.state_size())
+        identifies = (
+            self.controller.identified_estimate(zeros) is not None
+            or self.controller.momentum_estimate(zeros) is not None
+        )
+        groups = (
+            ("sensors",) * (self.sensors is not None)
+            + ("actuators",) * (self.actuators is not None)
+            + ("estimator",) * identifies
         )
         rec = Recorder(rows, self.n, p, groups)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        self._h_true = world_momentum(self.plant, self.pdata, q, v)
+        self._states = []
         self._refs = []
         ref0 = self._reference(0.0)
         for model in (self.sensors, self.actuators):
@@ -422,6 +446,10 @@ class Simulator:
             steps=step,
             wall_time=time.perf_counter() - t0,
         )
+        if self.record_controller_state:
+            result.controller_state = (
+                np.array(self._states) if self._states else np.zeros((0, xc.size))
+            )
         if self.actuators is not None:
             result.saturated_samples = self.actuators.saturated_samples
             result.saturated_per_joint = self.actuators.saturated_per_joint.tolist()

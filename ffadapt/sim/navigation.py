@@ -18,15 +18,19 @@ acceleration, and none the end-effector's linear velocity. The navigation filter
 * joint angles: the latest encoder reading (noise, then quantisation);
 * joint rates: the encoder angles differenced and low-passed (2nd-order Butterworth at
   ``joint_rate_cutoff``), so that they are consistent with the angles;
-* end-effector angular velocity: the gyro's base rate carried through the arm's kinematics
-  with the joint rates (the geometry of the arm is known; the masses play no part);
+* end-effector angular velocity: the gyro's base rate, through the same filter as the joint
+  rates (so that the two carry the same lag), carried through the arm's kinematics with
+  them (the geometry of the arm is known; the masses play no part); it is a small
+  difference of large terms while the arm holds the end-effector's attitude, so a lag
+  between them would be most of it;
 * end-effector attitude: propagated from the angular velocity at every sample and corrected
   towards each vision frame (a complementary filter of time constant
   ``attitude_time_constant``), the frame compared with the estimate of the instant it was
   taken;
 * end-effector position and linear velocity: a critically damped α-β tracker of the vision
-  positions (time constant ``position_time_constant``), its residual taken against the
-  estimate of the instant the frame was taken, so that latency costs no bias.
+  positions (both poles at ``exp(-T_frame / position_time_constant)``), its residual taken
+  against the estimate of the instant the frame was taken and the correction carried forward
+  to now, so that latency costs no bias.
 
 The velocities are thus consistent with the poses and angles, as on a robot, and carry the
 lag and coloured noise of their filters rather than independent white noise.
@@ -71,6 +75,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 import pinocchio as pin
 
+from ..control.filters import sos_step
 from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
@@ -219,14 +224,17 @@ class ServicerSensorModel:
         frame_period = self.frame_every * self.dt
         self._gain_attitude = 1.0 - math.exp(-frame_period / sensors.attitude_time_constant)
         theta = math.exp(-frame_period / sensors.position_time_constant)
-        # critically damped alpha-beta tracker (both poles at theta)
-        self._alpha, self._beta = 1.0 - theta**2, (1.0 - theta) ** 2 / frame_period
+        # the critically damped alpha-beta tracker (both poles at theta; Brookner, Tracking and
+        # Kalman Filtering Made Easy, 1998, ch. 1). Its alpha-beta-gamma sibling, with no lag
+        # on a constant acceleration, was tried: at time constants of 0.08-0.4 s its noisier
+        # velocity made the adaptive runs of paper-noisy saturate and stop (docs/studies.md)
+        self._gains = (1.0 - theta**2, (1.0 - theta) ** 2 / frame_period)
         from scipy import signal  # 1 s to import: only where a servicer's sensors run
 
-        self._signal = signal
         self._sos = signal.butter(
             2, sensors.joint_rate_cutoff, btype="low", fs=1.0 / self.dt, output="sos"
         )
+        self._zi_step = signal.sosfilt_zi(self._sos)
         self._q_base = np.zeros(robot.base_model.nq)
         self._q_base[6] = 1.0
         self._v_base = np.zeros(robot.base_model.nv)
@@ -244,7 +252,9 @@ class ServicerSensorModel:
         depth = self.frame_latency + self.sensors.latency + 2
         self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=depth)
         self._phi_prev: np.ndarray | None = None
-        self._zi = np.zeros((self._sos.shape[0], 2, n))
+        # the joint rates' filter, and the gyro's through the same (equal lags, so that the
+        # end-effector's angular velocity, a small difference of the two, keeps no lag error)
+        self._zi = np.zeros((self._sos.shape[0], 2, n + 3))
         self._p = np.zeros(3)
         self._v = np.zeros(3)
         self._R = np.eye(3)
@@ -277,14 +287,19 @@ class ServicerSensorModel:
         self._sample(q, v)
         gyro, phi = self._raw[0]  # sampled `latency` periods ago (the first, until then)
         robot, dt = self.robot, self.dt
-        # joint rates: the encoder angles differenced and low-passed
-        diff = np.zeros(robot.n) if self._phi_prev is None else (phi - self._phi_prev) / dt
+        # joint rates: the encoder angles differenced and low-passed; the gyro alike
+        n = robot.n
+        if self._phi_prev is None:  # at rest under the first readings
+            diff = np.zeros(n)
+            self._zi[:, :, n:] = self._zi_step[:, :, None] * gyro[None, None, :]
+        else:
+            diff = (phi - self._phi_prev) / dt
         self._phi_prev = phi
-        dphi, self._zi = self._signal.sosfilt(self._sos, diff[None, :], axis=0, zi=self._zi)
-        dphi = dphi[0]
+        rates, self._zi = sos_step(self._sos, self._zi, np.concatenate([diff, gyro]))
+        dphi = rates[:n]
         # end-effector angular velocity (LOCAL) from the base's through the arm's kinematics
         self._q_base[7:] = phi
-        self._v_base[3:6] = gyro
+        self._v_base[3:6] = rates[n:]
         self._v_base[6:] = dphi
         _, v_inv = robot.to_inverted(self._q_base, self._v_base)
         omega = v_inv[3:6]
@@ -296,11 +311,19 @@ class ServicerSensorModel:
         self._history.append((self._p.copy(), self._R.copy()))
         while self._frames and self._frames[0][0] + self.frame_latency <= self._k:
             k_frame, position, rotation = self._frames.popleft()
-            back = self._k - k_frame  # samples since the frame was taken
-            p_then, R_then = self._history[max(0, len(self._history) - 1 - back)]
+            back = min(self._k - k_frame, len(self._history) - 1)  # samples since the frame
+            p_then, R_then = self._history[-1 - back]
             r = position - p_then
-            self._p = self._p + self._alpha * r
-            self._v = self._v + self._beta * r
+            alpha, beta = self._gains
+            dp, dv = alpha * r, beta * r
+            # the correction made at the frame's instant, carried to every later estimate of
+            # the history and to now (exact for the tracker's constant-velocity model)
+            for j in range(back + 1):
+                s = (back - j) * dt  # time from the frame to history entry -1 - j
+                p_j, R_j = self._history[-1 - j]
+                self._history[-1 - j] = (p_j + dp + s * dv, R_j)
+            self._p = self._p + dp + back * dt * dv
+            self._v = self._v + dv
             self._R = self._R @ pin.exp3(self._gain_attitude * pin.log3(R_then.T @ rotation))
             self._history[-1] = (self._p.copy(), self._R.copy())
         self._k += 1

@@ -33,6 +33,8 @@ class SimulationResult:
         saturated_samples, saturated_per_joint: control samples (steps in continuous mode)
             whose command the actuators clipped, in all and per joint (None without an
             actuator model).
+        controller_state: (N, state size) the controller's state at every row, when the
+            loop was asked to keep it (Python loop; not part of the run file), else None.
     """
 
     arrays: dict[str, np.ndarray]
@@ -44,6 +46,7 @@ class SimulationResult:
     steps: int = 0
     wall_time: float = 0.0
     metadata: dict[str, object] = field(default_factory=dict)
+    controller_state: np.ndarray | None = None  # (N, state size) when asked of the loop
     run: Any = None  # the validated ffadapt.analysis.runfile.Run (set by simulate())
     metrics: dict[str, float] = field(default_factory=dict)
 
@@ -62,7 +65,9 @@ class Recorder:
         k: rows filled.
     """
 
-    def __init__(self, rows: int, n: int, p: int, groups: tuple[str, ...] = ()) -> None:  # noqa: D107
+    def __init__(  # noqa: D107
+        self, rows: int, n: int, p: int, groups: tuple[str, ...] = ()
+    ) -> None:
         self.data = {
             key: np.full((rows, *shape), np.nan) for key, shape in row_shapes(n, groups, p).items()
         }

@@ -146,6 +146,23 @@ SCHEMA: tuple[Key, ...] = (
         "noisy, lagging)",
         group="actuators",
     ),
+    Key(
+        "a_identified",
+        ("p",),
+        "kg, kg m, kg m^2",
+        "an identifier's own estimate where the torque uses another (e.g. gated and made "
+        "consistent); NaN for a controller that identifies only the momentum",
+        group="estimator",
+        may_be_nan=True,
+    ),
+    Key(
+        "momentum_estimate",
+        (6,),
+        "kg m/s, kg m^2/s",
+        "the estimated world momentum, as momentum; NaN for a controller that does not estimate it",
+        group="estimator",
+        may_be_nan=True,
+    ),
     Key("a_true", ("p",), "kg, kg m, kg m^2", "true parameters", source="run"),
     Key("param_names", ("p",), "-", "names of the parameters (unicode)", source="run"),
     Key("metadata", (), "-", "JSON object (unicode): settings, versions, outcome", source="run"),

@@ -50,6 +50,7 @@ latency                           1 period    one control period between samplin
 from __future__ import annotations
 
 import abc
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, fields, replace
@@ -97,6 +98,23 @@ class Sensors(abc.ABC):
     @abc.abstractmethod
     def to_dict(self) -> dict[str, float | int | str]:
         """The settings by name, for run-file metadata (``"model"`` names the model)."""
+
+    def velocity_noise_std(
+        self, robot: FreeFloatingRobot, control_period: float, band: float = 1.0
+    ) -> np.ndarray:
+        """(6+n,) the measured velocity's noise, as white noise of the same power in ``band``.
+
+        End-effector linear [m/s] (x3) and angular [rad/s] (x3) velocity, joint rates
+        [rad/s] (xn), of the inverted chain's measurement. Estimators that weigh their rows
+        with a white-noise model need this: a noise coloured by the sensors' filters (a
+        velocity tracked from positions has little power at low frequencies, a gyro's bias
+        walk much) is worth, below ``band`` [Hz], white noise of standard deviation
+        ``sqrt(fs PSD / 2)`` (``PSD`` its one-sided density in the band, ``fs`` the control
+        rate). Calibrated as on a bench: the robot at rest at mid-range, 16 s of
+        measurements (the first second left out), Welch's estimate of the density
+        (``scipy.signal.welch``); deterministic (seed 0).
+        """
+        return _calibrated_velocity_noise(self, robot, float(control_period), float(band))
 
 
 @dataclass(frozen=True)
@@ -187,6 +205,18 @@ class SensorNoise(Sensors):
         """The sensor model of one run (:class:`SensorModel`)."""
         return SensorModel(robot, self, control_period, seed)
 
+    def velocity_noise_std(
+        self, robot: FreeFloatingRobot, control_period: float, band: float = 1.0
+    ) -> np.ndarray:
+        """(6+n,) the white velocity noise levels themselves (the bias walks left out)."""
+        return np.concatenate(
+            [
+                np.full(3, self.ee_linear_velocity),
+                np.full(3, self.ee_angular_velocity),
+                np.full(robot.n, self.joint_rate),
+            ]
+        )
+
 
 class SensorModel:
     """Measures the true inverted-chain state at each control sample (module docstring).
@@ -262,3 +292,31 @@ class SensorModel:
         q_m = np.concatenate([pose, robot.phi_to_inverted(phi)])
         v_m = np.concatenate([twist, robot.phi_to_inverted(dphi)])
         return Measurement(t, q_m, v_m)
+
+
+@functools.lru_cache(maxsize=32)
+def _calibrated_velocity_noise(
+    sensors: Sensors, robot: FreeFloatingRobot, control_period: float, band: float
+) -> np.ndarray:
+    """:meth:`Sensors.velocity_noise_std` (cached: one calibration per sensors, robot, rate)."""
+    from scipy import signal  # only where a calibration runs
+
+    if not (math.isfinite(band) and 0 < band < 0.5 / control_period):
+        raise ConfigError(f"band {band!r} Hz: expected a positive number below Nyquist")
+    lo, hi = robot.limits.lower, robot.limits.upper
+    phi = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    q, _ = robot.to_inverted(robot.base_configuration(np.r_[0, 0, 0, 0, 0, 0, 1.0], phi))
+    v = np.zeros(6 + robot.n)
+    model = sensors.model(robot, control_period, 0)
+    skip, samples = round(1.0 / control_period), round(16.0 / control_period)
+    errors = np.empty((samples, v.size))
+    for k in range(skip + samples):
+        m = model.measure(k * control_period, q, v)
+        if k >= skip:
+            errors[k - skip] = m.v
+    fs = 1.0 / control_period
+    f, psd = signal.welch(errors, fs=fs, axis=0, nperseg=min(samples, 2**13))
+    in_band = (f > 0) & (f <= band)
+    out = np.sqrt(0.5 * fs * psd[in_band].mean(axis=0))
+    out.setflags(write=False)
+    return out
