@@ -1,0 +1,55 @@
+"""The paper among its rivals (docs/studies.md): tune the acceleration-based rival, run the study.
+
+    python scripts/rivals_study.py --out runs/rivals              # tuning, then the study
+    python scripts/rivals_study.py --out runs/rivals --no-tune    # the study with tuning.json
+
+Both steps resume where they stopped (rows.jsonl, tuning.jsonl in --out). Writes
+--out/tuning.json, --out/study.json, --out/tables.md and --out/study.png, and prints the
+wall time of each step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ffadapt.studies import rivals
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=Path("runs/rivals"))
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--no-tune", action="store_true", help="use --out/tuning.json as it is")
+    p.add_argument("--seeds", type=int, nargs="+", default=list(rivals.DEFAULT_SEEDS))
+    p.add_argument("--tuning-seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--duration", type=float, default=32.0)
+    p.add_argument("--labels", nargs="+", default=None)
+    args = p.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    log = print
+    t0 = time.perf_counter()
+    if not args.no_tune:
+        rivals.rival_tuning(args.out, seeds=args.tuning_seeds, duration=args.duration,
+                            workers=args.workers, log=log)  # fmt: skip
+        log(f"tuning: {time.perf_counter() - t0:.0f} s")
+    best = rivals.best_settings(args.out / "tuning.json")
+    t1 = time.perf_counter()
+    specs = rivals.study_specs(labels=args.labels, seeds=args.seeds, duration=args.duration,
+                               options={"acceleration_based": best})  # fmt: skip
+    rows = rivals.run_specs(specs, args.out / "rows.jsonl", workers=args.workers, log=log)
+    log(f"study: {len(rows)} runs, {time.perf_counter() - t1:.0f} s")
+    (args.out / "study.json").write_text(
+        json.dumps({"best": {str(k): v for k, v in best.items()}, "rows": rows}, indent=1)
+    )
+    (args.out / "tables.md").write_text(rivals.markdown_tables(rows))
+    rivals.plot_study(rows, args.out / "study.png")
+    print(rivals.markdown_tables(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
