@@ -74,6 +74,25 @@ class ConfigError(FFAdaptError, ValueError):
     """A scenario, sweep or CLI configuration value is invalid."""
 
 
+class OutputError(ConfigError):
+    """An output cannot be written where it was asked for.
+
+    The disk is full, a file-size limit or the permissions forbid it, or the name holds
+    something ffadapt never replaces (a directory, a device, a FIFO, a socket).
+
+    Attributes:
+        path: the file or directory (as a string).
+        problem: what is wrong, without the path (e.g. ``"cannot write: No space left on
+            device"``).
+    """
+
+    def __init__(self, path: object, message: str, problem: str = "") -> None:
+        """Keep ``path`` (as a string) and ``problem`` beside the one-line ``message``."""
+        self.path = str(path)
+        self.problem = problem or message
+        super().__init__(message)
+
+
 class SimulationDiverged(FFAdaptError):
     """A simulation produced a non-finite state or left the joint limits.
 

@@ -9,17 +9,70 @@ The rules every command follows (``docs/promises.md`` lists the tests that hold 
   file is there: ``summary.json`` for a run directory, ``config.toml`` for a sweep);
   anything else is refused, even with ``--force`` for a sweep, whose ``--force`` means
   "discard the old draws";
+* only a regular file (or a symbolic link, replaced itself, never followed) is ever
+  replaced: a device, a FIFO or a socket where an output goes is refused, ``--force`` or
+  not, and checked again when the file is renamed into place (:func:`replacing`);
+* a write that fails (a full disk, a file-size limit, permissions) is one line
+  (:class:`~ffadapt.exceptions.OutputError`) and leaves no temporary file behind;
 * the checks run before any simulation, so a refused command has written nothing.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
-from collections.abc import Iterable
+import stat
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from .exceptions import ConfigError
+from .exceptions import ConfigError, OutputError
+
+#: what :func:`file_kind` calls each kind of name, by ``stat`` test
+_KINDS = (
+    (stat.S_ISREG, "regular file"),
+    (stat.S_ISLNK, "symbolic link"),
+    (stat.S_ISDIR, "directory"),
+    (stat.S_ISFIFO, "FIFO"),
+    (stat.S_ISSOCK, "socket"),
+    (stat.S_ISCHR, "character device"),
+    (stat.S_ISBLK, "block device"),
+)
+
+
+def file_kind(path: str | os.PathLike[str]) -> str | None:
+    """What ``path`` names, without following a symbolic link (None: nothing there).
+
+    One of ``"regular file"``, ``"directory"``, ``"symbolic link"``, ``"FIFO"``,
+    ``"socket"``, ``"character device"``, ``"block device"``; None also where the name
+    cannot be looked at.
+    """
+    try:
+        mode = os.lstat(path).st_mode
+    except (OSError, ValueError):  # ValueError: a NUL byte in the name
+        return None
+    return next((kind for test, kind in _KINDS if test(mode)), "special file")
+
+
+def check_replaceable(path: str | os.PathLike[str], what: str = "output file") -> None:
+    """Refuse a name that holds something other than a regular file or a symbolic link.
+
+    A directory, a device, a FIFO or a socket is never replaced by a file, whatever the
+    flags: replacing ``/dev/null`` or a pipe another program reads breaks the machine.
+
+    Raises:
+        OutputError: one line naming the path and what it holds.
+    """
+    kind = file_kind(path)
+    if kind not in (None, "regular file", "symbolic link"):
+        problem = f"a {kind}, not a regular file: ffadapt replaces only regular files"
+        raise OutputError(path, f"{what} {path} is {problem}", problem)
+
+
+def write_error(path: str | os.PathLike[str], e: OSError) -> OutputError:
+    """The one-line :class:`OutputError` of a failed write or directory creation."""
+    reason = e.strerror or str(e)
+    return OutputError(path, f"cannot write {path}: {reason}", f"cannot write: {reason}")
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -55,6 +108,7 @@ def check_output_file(
             raise ConfigError(f"{what} {p} is an input of this command; choose another path")
     if p.is_dir():
         raise ConfigError(f"{what} {p} is a directory")
+    check_replaceable(p, what)
     if p.exists() and not force:
         raise ConfigError(f"{what} {p} exists (use --force to replace it)")
     parent = p.resolve().parent
@@ -95,34 +149,100 @@ def check_output_dir(
     return p
 
 
-def write_atomic(path: str | os.PathLike[str], data: bytes | str) -> Path:
+@contextlib.contextmanager
+def replacing(path: str | os.PathLike[str], *, fsync: bool = False) -> Iterator[Path]:
+    """A temporary file beside ``path`` to write, renamed onto ``path`` when the block ends.
+
+    The temporary file does not exist yet: the block creates it (``open(tmp, "xb")``,
+    ``np.savez``, ``pq.write_table``, ...). When the block succeeds it is renamed into place
+    (after an ``fsync`` if asked); when it raises, or the rename is refused, it is removed.
+    A file already at ``path`` is replaced whole, a symbolic link there is replaced itself
+    (never followed), and anything else there (a directory, a device, a FIFO, a socket) is
+    refused, checked again just before the rename.
+
+    Raises:
+        OutputError: the write failed (a full disk, a file-size limit, permissions) or
+            ``path`` holds something that is not a regular file; nothing was replaced.
+    """
+    p = Path(path)
+    tmp = p.parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        yield tmp
+        if fsync:
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        check_replaceable(p)
+        os.replace(tmp, p)
+    except OSError as e:
+        raise write_error(p, e) from e
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes | str, *, fsync: bool = False) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
 
     A file already there is replaced whole; a symbolic link there is replaced itself, never
-    followed (so nothing outside the folder changes); a reader never sees half a file.
+    followed (so nothing outside the folder changes); a reader never sees half a file; a
+    name holding anything but a regular file is refused (:func:`replacing`). ``fsync``:
+    flush the data to disk before the rename (a restart after a crash finds it whole).
 
     Raises:
-        OSError: the folder cannot be written (the temporary file is removed).
+        OutputError: the file cannot be written (the temporary file is removed).
     """
     p = Path(path)
     raw = data.encode("utf-8") if isinstance(data, str) else data
-    tmp = p.parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
+    with replacing(p, fsync=fsync) as tmp:
         with open(tmp, "xb") as f:  # "x": never someone else's file; honours the umask
             f.write(raw)
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return p
+
+
+def make_dirs(path: str | os.PathLike[str], what: str = "output directory") -> Path:
+    """Create the directory ``path`` and its parents (nothing if it exists).
+
+    Raises:
+        OutputError: it cannot be created (one line naming it and why).
+    """
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(p, f"{what} {p} cannot be written: {e.strerror or e}") from e
+    if not p.is_dir():
+        raise OutputError(p, f"{what} {p} exists and is not a directory")
+    return p
+
+
+def check_writable(path: str | os.PathLike[str], what: str = "output directory") -> None:
+    """Refuse a directory in which a file cannot be created (a probe file, removed at once).
+
+    Raises:
+        OutputError: naming the directory and the reason (read-only, permissions, ...).
+    """
+    p = Path(path)
+    probe = p / f".write-test-{os.getpid()}-{secrets.token_hex(4)}"
+    try:
+        with open(probe, "xb"):
+            pass
+    except OSError as e:
+        raise OutputError(p, f"{what} {p} cannot be written: {e.strerror or e}") from e
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink(missing_ok=True)
 
 
 def check_layout(folder: Path, *, files: Iterable[str] = (), dirs: Iterable[str] = ()) -> None:
     """Refuse, before anything is written, names in ``folder`` that hold the wrong kind.
 
-    ``files`` will be written as files (refused where a directory stands), ``dirs`` filled
-    as directories (refused where a file or a symbolic link stands: writing into a link
-    would change what lies outside ``folder``).
+    ``files`` will be written as files (refused where a directory, a device, a FIFO or a
+    socket stands: only regular files are replaced), ``dirs`` filled as directories
+    (refused where a file or a symbolic link stands: writing into a link would change what
+    lies outside ``folder``).
 
     Raises:
         ConfigError: one line naming the path.
@@ -131,6 +251,9 @@ def check_layout(folder: Path, *, files: Iterable[str] = (), dirs: Iterable[str]
         p = folder / name
         if p.is_dir() and not p.is_symlink():
             raise ConfigError(f"{p} is a directory, where this command writes a file")
+        kind = file_kind(p)
+        if kind not in (None, "regular file", "symbolic link"):
+            raise OutputError(p, f"{p} is a {kind}, where this command writes a file")
     for name in dirs:
         p = folder / name
         if p.is_symlink():

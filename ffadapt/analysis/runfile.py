@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import secrets
 import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
@@ -27,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import RunFileError
+from ..exceptions import OutputError, RunFileError
+from ..outputs import replacing
 from ..sim.schema import BY_NAME, GROUPS, NUM_PARAMS, SCHEMA
 
 
@@ -196,7 +196,9 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
         The path written.
 
     Raises:
-        RunFileError: the data does not validate (nothing is written), or the write failed.
+        RunFileError: the data does not validate (nothing is written), the write failed
+            (nothing is replaced), or ``path`` holds something other than a regular file
+            (a device, a FIFO: only regular files are replaced).
     """
     if not isinstance(path, (str, os.PathLike)):
         raise RunFileError("<run>", f"expected a path, got {type(path).__name__}")
@@ -208,15 +210,11 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
     arrays = {key: valid[key] for key in (*KEYS, *OPTIONAL_KEYS) if key in valid}
     del arrays["metadata"]
     arrays["metadata"] = np.array(json.dumps(valid["metadata"]))
-    # same folder, so that os.replace is an atomic rename; mode "xb" honours the umask
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
     try:
-        with open(tmp, "xb") as f:
+        with replacing(path) as tmp, open(tmp, "xb") as f:  # "xb": new, honours the umask
             np.savez(f, **arrays)  # a file object: savez does not append ".npz"
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise RunFileError(path, f"cannot write: {e.strerror or e}") from e
+    except OutputError as e:  # a full disk, a file-size limit, a FIFO where the file goes
+        raise RunFileError(path, e.problem) from e
     return path
 
 

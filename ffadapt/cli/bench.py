@@ -77,10 +77,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(results))
     if args.json is not None:
         path = Path(args.json)
-        try:
-            text = json.dumps(finite_or_null(results), indent=2, allow_nan=False)
-            write_atomic(path, text + "\n")
-        except OSError as e:
-            raise ConfigError(f"cannot write {path}: {e}") from e
+        text = json.dumps(finite_or_null(results), indent=2, allow_nan=False)
+        write_atomic(path, text + "\n")  # OutputError (one line) where it cannot be written
         print(f"wrote {path}")
     return 0

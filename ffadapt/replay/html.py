@@ -8,8 +8,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..exceptions import ConfigError
-from ..outputs import check_output_file
+from ..outputs import check_output_file, write_atomic
 from .inputs import ReplayRun
 from .scene import DESIRED_COLOUR, OVERLAP_COLOUR, ReplayScene
 from .server import MeshcatServer
@@ -77,11 +76,5 @@ def write_html(
     )
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
     page = page.replace("</body>", legend + "\n</body>", 1)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(page, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise ConfigError(f"cannot write {path}: {e.strerror or e}") from e
+    write_atomic(path, page)  # OutputError (one line) on a full disk, a FIFO in its place
     return path

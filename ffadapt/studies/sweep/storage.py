@@ -7,18 +7,16 @@ so that a restart redoes only the draws without one; the table (``sweep.parquet`
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from ..._version import __version__
 from ...exceptions import ConfigError
-from ...outputs import check_layout, check_output_dir
+from ...outputs import check_layout, check_output_dir, replacing, write_atomic
 from .config import SweepConfig, _read_toml, _to_toml, _toml_value, config_from_dict
 from .draws import DRAW_COLUMNS
 from .evaluation import METRIC_COLUMNS, RUNS, STATUS_COLUMNS
@@ -152,21 +150,12 @@ def _diff(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> l
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    """Write via a temporary file in the same directory and ``os.replace``.
+    """Write through a temporary file in the same directory, ``fsync`` and ``os.replace``.
 
-    A reader (or a restart after a crash) sees the old file or the new one, never half of one.
+    A reader (or a restart after a crash) sees the old file or the new one, never half of one
+    (:func:`ffadapt.outputs.write_atomic`).
     """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, text, fsync=True)
 
 
 # --------------------------------------------------------------------------- table
@@ -215,10 +204,5 @@ def _write_outputs(table: Any, d: SweepDirectory, csv: bool) -> None:
                                 (d.csv_path, pyarrow.csv.write_csv, csv)):  # fmt: skip
         if not wanted:
             continue
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        try:
-            write(table, tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        with replacing(path) as tmp:
+            write(table, str(tmp))
