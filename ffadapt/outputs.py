@@ -260,3 +260,167 @@ def check_layout(folder: Path, *, files: Iterable[str] = (), dirs: Iterable[str]
             raise ConfigError(f"{p} is a symbolic link, where this command writes a directory")
         if p.exists() and not p.is_dir():
             raise ConfigError(f"{p} is a file, where this command writes a directory")
+
+
+# --------------------------------------------------------------------------- run directories
+
+#: prefixes of the folders a :class:`StagedDirectory` keeps inside its directory while it
+#: writes and swaps (left behind only by a process that was killed; the next one removes them)
+STAGING_PREFIX, REPLACED_PREFIX = ".ffadapt-staging-", ".ffadapt-replaced-"
+
+
+class StagedDirectory:
+    """A directory whose outputs are replaced together: all from one run, or the old ones.
+
+    :meth:`open` locks the directory (a second writer is refused) and chooses where the
+    outputs go. A directory that holds none of ``ours`` is written in place (a reader sees
+    the outputs appear, all of this run). One that holds earlier outputs is left as it is
+    while the new ones are written into a staging folder inside it; :meth:`commit` then
+    moves the old outputs out and the new ones in (a few renames, with SIGINT and SIGTERM
+    held back by the caller) and removes the old ones; :meth:`discard` removes the staging
+    folder instead, leaving the old outputs untouched. Names that are not ``ours`` (a
+    user's notes) are left in place in both cases.
+
+    Args:
+        path: the directory (it must exist: :func:`make_dirs`).
+        ours: the relative paths the command writes, this time or any earlier time (every
+            figure format, every run's folder), e.g. ``"adaptive/trajectory.npz"``.
+
+    Attributes:
+        target: where to write now (``path`` or the staging folder), set by :meth:`open`.
+        staged: whether the outputs are being staged (earlier outputs are there).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], ours: Iterable[str]) -> None:
+        """Name the directory and its outputs; nothing is touched yet."""
+        self.path = Path(path)
+        self.ours = tuple(dict.fromkeys(ours))
+        self.target = self.path
+        self.staged = False
+        self._lock: int | None = None
+
+    def open(self) -> Path:
+        """Lock the directory, remove what a killed writer left, choose :attr:`target`.
+
+        Raises:
+            OutputError: another process writes the directory now, or it cannot be written.
+        """
+        self._lock = lock_directory(self.path)
+        try:
+            for stale in self.path.iterdir():
+                if stale.name.startswith((STAGING_PREFIX, REPLACED_PREFIX)) and stale.is_dir():
+                    _remove_tree(stale)
+            self.staged = any(os.path.lexists(self.path / name) for name in self.ours)
+            if self.staged:
+                self.target = self.path / f"{STAGING_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
+                self.target.mkdir()
+        except OSError as e:
+            self.close()
+            raise write_error(self.path, e) from e
+        except BaseException:
+            self.close()
+            raise
+        return self.target
+
+    def commit(self) -> None:
+        """Put the staged outputs in place of the old ones (nothing to do when not staged).
+
+        Raises:
+            OutputError: a rename failed; the outputs that were moved are moved back.
+        """
+        if not self.staged:
+            return
+        trash = self.path / f"{REPLACED_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
+        moved: list[tuple[Path, Path]] = []  # (from, to), to undo a failed commit
+        new = sorted(p for p in self.target.rglob("*") if not p.is_dir() or p.is_symlink())
+        try:
+            trash.mkdir()
+            for name in self.ours:
+                old = self.path / name
+                if os.path.lexists(old):
+                    (trash / name).parent.mkdir(parents=True, exist_ok=True)
+                    os.rename(old, trash / name)
+                    moved.append((old, trash / name))
+            for src in new:
+                dst = self.path / src.relative_to(self.target)
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.rename(src, dst)
+                moved.append((src, dst))
+        except OSError as e:
+            for src, dst in reversed(moved):
+                with contextlib.suppress(OSError):
+                    os.rename(dst, src)
+            _remove_tree(trash)
+            raise write_error(self.path, e) from e
+        # folders of old outputs that held nothing else (a run this comparison did not make)
+        for name in self.ours:
+            for parent in Path(name).parents:
+                if str(parent) != ".":
+                    with contextlib.suppress(OSError):
+                        (self.path / parent).rmdir()  # only if empty
+        _remove_tree(trash)
+        _remove_tree(self.target)
+        self.target, self.staged = self.path, False
+
+    def discard(self) -> None:
+        """Remove the staging folder: the old outputs stay as they were."""
+        if self.staged:
+            _remove_tree(self.target)
+            self.target, self.staged = self.path, False
+
+    def close(self) -> None:
+        """Release the lock (the process's exit releases it too)."""
+        if self._lock is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._lock)
+            self._lock = None
+
+    def __enter__(self) -> StagedDirectory:
+        """:meth:`open` it."""
+        self.open()
+        return self
+
+    def __exit__(self, kind: object, value: object, traceback: object) -> None:
+        """Commit if the block succeeded, else discard; release the lock."""
+        try:
+            if kind is None:
+                self.commit()
+            else:
+                self.discard()
+        finally:
+            self.close()
+
+
+def lock_directory(path: str | os.PathLike[str]) -> int | None:
+    """An exclusive ``flock`` on the directory itself: its file descriptor, or None.
+
+    ``os.close`` it to release the lock (the process's exit does too); None where there is
+    no ``fcntl`` (not POSIX).
+
+    Raises:
+        OutputError: another process holds it, or the directory cannot be opened.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError as e:
+        raise OutputError(path, f"output directory {path} cannot be written: {e.strerror}") from e
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as e:
+        os.close(fd)
+        raise OutputError(
+            path, f"output directory {path} is being written by another ffadapt process; "
+            "wait for it to end or choose another directory"
+        ) from e  # fmt: skip
+    return fd
+
+
+def _remove_tree(path: Path) -> None:
+    """Remove a folder this module made (links inside are removed, never followed)."""
+    import shutil
+
+    shutil.rmtree(path, ignore_errors=True)

@@ -106,6 +106,16 @@ def real(x: object, name: str) -> float:
     return float(x)
 
 
+def check_flag(x: object, name: str) -> bool:
+    """``x`` as a bool (True, False or a numpy bool), else :class:`ConfigError` naming ``name``.
+
+    ``"yes"``, 1 or None are refused: a flag given another value is a mistake, not a wish.
+    """
+    if not isinstance(x, (bool, np.bool_)):
+        raise ConfigError(f"{name}: expected True or False, got {type(x).__name__} {brief(x)}")
+    return bool(x)
+
+
 def all_finite(x: np.ndarray) -> bool:
     """Whether every entry of the float array ``x`` is finite (the simulators' hot path).
 

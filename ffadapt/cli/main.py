@@ -17,6 +17,7 @@ import threading
 from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
+from .. import interrupts
 from .._version import __version__
 from ..exceptions import FFAdaptError, Interrupted
 
@@ -57,29 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the signal arrives.
-
-    Every ``KeyboardInterrupt`` handler (the simulator's, the sweep's) keeps what was finished
-    for it as for Ctrl-C.
-    """
-
-
-_terminated: list[bool] = []  # set when SIGTERM arrived (the exit code says so)
-
-
-def _on_sigterm(signum: int, frame: object) -> None:
-    _terminated.append(True)
-    raise Terminated()
-
-
-_interrupted: list[bool] = []  # set when SIGINT arrived during the command
-
-
-def _on_sigint(signum: int, frame: object) -> None:
-    """Python's own Ctrl-C (a KeyboardInterrupt where it arrives), remembered."""
-    _interrupted.append(True)
-    raise KeyboardInterrupt
+#: SIGTERM as raised where it arrives (:mod:`ffadapt.interrupts`); every
+#: ``KeyboardInterrupt`` handler (the simulator's, the sweep's) keeps what was finished for
+#: it as for Ctrl-C
+Terminated = interrupts.Terminated
 
 
 #: exit codes of an interrupted command (the shell's 128 + signal number)
@@ -139,35 +121,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         print("ffadapt: error: no command given (see ffadapt --help)", file=sys.stderr)
         return 2
-    previous, previous_int = None, None
-    _terminated.clear()
-    _interrupted.clear()
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            previous_int = signal.signal(signal.SIGINT, _on_sigint)
+    interrupts.reset()
     try:
-        return int(args.func(args) or 0)
+        with interrupts.installed():  # SIGINT and SIGTERM: held back while outputs are written
+            return int(args.func(args) or 0)
     except Interrupted as e:  # the command kept what it had finished and says where
         print(f"ffadapt {args.command}: {e}", file=sys.stderr)
-        return EXIT_SIGTERM if _terminated else EXIT_SIGINT
+        return _exit_code()
     except FFAdaptError as e:
         print(f"ffadapt {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"ffadapt {args.command}: interrupted", file=sys.stderr)
-        return EXIT_SIGTERM if _terminated else EXIT_SIGINT
+        return _exit_code()
     except Exception:
-        if not (_interrupted or _terminated):
+        if not interrupts.received():
             raise
         # a library caught the interrupt inside its import and raised another error
         print(f"ffadapt {args.command}: interrupted", file=sys.stderr)
-        return EXIT_SIGTERM if _terminated else EXIT_SIGINT
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-        if previous_int is not None:
-            signal.signal(signal.SIGINT, previous_int)
+        return _exit_code()
+
+
+def _exit_code() -> int:
+    """130 for Ctrl-C, 143 when a SIGTERM came."""
+    return EXIT_SIGTERM if signal.SIGTERM in interrupts.received() else EXIT_SIGINT
 
 
 if __name__ == "__main__":  # pragma: no cover

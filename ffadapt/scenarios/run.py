@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .. import interrupts
 from ..analysis.excitation import excitation_measure, motion_regressors, parameter_scales
 from ..analysis.metrics import summarize
 from ..analysis.runfile import Run
@@ -180,7 +181,8 @@ def _execute(
 
     sc, ctrl, settings = plan.scenario, plan.controller, plan.settings
     q0, v0 = sc.initial_state()
-    result = plan.simulator.run(q0, v0, progress=progress)
+    with interrupts.delivered():  # the loop keeps its rows when a signal stops it
+        result = plan.simulator.run(q0, v0, progress=progress)
     arrays = result.arrays
     p = len(sc.a_true)
     if arrays["a_hat"].shape[1] != p:  # a controller without estimates

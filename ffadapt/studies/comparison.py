@@ -8,7 +8,6 @@ rival), written as a run directory: ``robot.urdf``, one run file per controller 
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -16,17 +15,28 @@ from typing import Any
 
 import numpy as np
 
+from .. import interrupts
 from ..analysis.plots import figure_names, write_figures
 from ..analysis.runfile import RUN_FILE_NAME, json_default, save_run
-from ..exceptions import ConfigError, Interrupted, SimulationDiverged
-from ..outputs import check_layout, write_atomic
+from ..exceptions import ConfigError, FFAdaptError, Interrupted, OutputError, SimulationDiverged
+from ..outputs import (
+    REPLACED_PREFIX,
+    STAGING_PREFIX,
+    StagedDirectory,
+    check_layout,
+    check_writable,
+    make_dirs,
+    write_atomic,
+)
 from ..scenarios.run import plan_run
-from ..scenarios.scenario import Scenario
+from ..scenarios.scenario import RUN_LABELS, Scenario
 from ..sim.recording import SimulationResult
-from ..validation import finite_or_null
+from ..validation import brief, check_flag, finite_or_null
 
 #: the settings a comparison passes to each run (:func:`ffadapt.scenarios.plan_run`)
 RUN_OPTIONS = ("duration", "dt", "mode", "control_rate", "record_dt", "check_limits", "backend")
+#: the figure formats
+FORMATS = ("png", "pdf", "svg")
 
 
 def prepare_output(out: str | Path, force: bool) -> Path:
@@ -35,23 +45,35 @@ def prepare_output(out: str | Path, force: bool) -> Path:
     An existing non-empty directory is refused unless ``force``.
 
     Raises:
-        ConfigError: naming the path.
+        ConfigError: naming the path (:class:`~ffadapt.exceptions.OutputError` where it
+            cannot be written).
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"output path {out} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not force:
+    if out.is_dir() and _has_entries(out) and not force:
         raise ConfigError(
             f"output directory {out} exists and is not empty (use --force to overwrite)"
         )
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        raise ConfigError(f"output directory {out} cannot be written: {e.strerror or e}") from e
+    make_dirs(out)
+    check_writable(out)
     return out
+
+
+def _has_entries(out: Path) -> bool:
+    """Whether ``out`` holds anything but what a killed ffadapt process left behind."""
+    return any(not p.name.startswith((STAGING_PREFIX, REPLACED_PREFIX)) for p in out.iterdir())
+
+
+def output_names(labels: Any = RUN_LABELS) -> list[str]:
+    """Every name a comparison writes in its run directory, in any figure format.
+
+    ``robot.urdf``, ``summary.json``, the figures and ``<label>/trajectory.npz`` for each
+    run label: the outputs an earlier comparison may have left, which a new one replaces.
+    """
+    return ["robot.urdf", "summary.json",
+            *(name for fmt in FORMATS for name in figure_names(fmt)),
+            *(f"{label}/{RUN_FILE_NAME}" for label in labels)]  # fmt: skip
 
 
 def run_comparison(
@@ -79,14 +101,32 @@ def run_comparison(
         settings: passed to :func:`ffadapt.scenarios.plan_run` (duration, dt, mode,
             control_rate, record_dt, check_limits, backend).
 
-    Everything simulated is written even if a run diverges; then
+    The run directory is consistent at every moment (:class:`ffadapt.outputs.StagedDirectory`):
+    a new or empty one is written in place; one that holds an earlier comparison keeps it
+    untouched until every new output is written, then gets them all at once (the earlier
+    outputs go, names that are not a comparison's stay). SIGINT and SIGTERM are held back
+    except while a run's loop integrates (:mod:`ffadapt.interrupts`): a run they stop keeps
+    its rows, and everything simulated is written before :class:`Interrupted` says what was
+    kept. Everything simulated is written even if a run diverges; then
     :class:`~ffadapt.exceptions.SimulationDiverged` is raised after writing.
+
+    Raises:
+        ConfigError: a bad argument or setting, an output refused before anything runs.
+        OutputError: an output cannot be written (a full disk, a file-size limit); the
+            message says what was kept (a directory written in place) or that the earlier
+            outputs are untouched (a staged one).
+        Interrupted: SIGINT or SIGTERM came; the message lists what was kept.
+        SimulationDiverged: a run stopped early (after everything was written).
     """
     if adapt not in ("both", "on", "off"):
         raise ConfigError(f"adapt must be both, on or off, got {adapt!r}")
     user_metadata = dict(settings.pop("extra_metadata", None) or {})
-    if fmt not in ("png", "pdf", "svg"):
+    if fmt not in FORMATS:
         raise ConfigError(f"figure format must be png, pdf or svg, got {fmt!r}")
+    check_flag(force, "force")
+    check_flag(progress, "progress")
+    if log is not None and not callable(log):
+        raise ConfigError(f"log: expected a function of one line or None, got {brief(log)}")
     unknown = sorted(set(settings) - set(RUN_OPTIONS))
     if unknown:
         raise ConfigError(f"run_comparison: unknown setting(s) {unknown}; known: {RUN_OPTIONS}")
@@ -112,23 +152,120 @@ def run_comparison(
         )
         for label in labels
     }
-    out = prepare_output(out, force)
-    check_layout(
-        out,
-        files=["robot.urdf", "summary.json", *figure_names(fmt),
-               *(f"{label}/{RUN_FILE_NAME}" for label in labels)],
-        dirs=labels,
-    )  # fmt: skip
-    write_atomic(out / "robot.urdf", scenario.true_urdf_xml())
+    with interrupts.deferred():  # a signal from here on: what was simulated is written first
+        out = prepare_output(out, force)
+        check_layout(
+            out,
+            files=["robot.urdf", "summary.json", *figure_names(fmt),
+                   *(f"{label}/{RUN_FILE_NAME}" for label in labels)],
+            dirs=labels,
+        )  # fmt: skip
+        directory = StagedDirectory(out, output_names())
+        directory.open()
+        written = _Written(out, directory.staged)
+        try:
+            results = _run_and_write(
+                scenario, plans, labels, directory.target, written, fmt, progress, log,
+                user_metadata,
+            )  # fmt: skip
+            if results:
+                directory.commit()
+            else:  # nothing simulated: an earlier comparison stays as it was
+                directory.discard()
+        except FFAdaptError as e:  # a write failed: say what is there now
+            staging = str(directory.target)
+            directory.discard()
+            what = str(e).replace(staging, str(out))  # the name it was to have
+            raise OutputError(out, f"{what}; {written.after_failure()}") from e
+        finally:
+            directory.close()
+    signals = interrupts.take()
+    interrupted = [k for k, r in results.items() if r.stop_reason == "interrupted"]
+    if interrupted or signals:
+        if interrupted:
+            what = results[interrupted[0]].message
+        elif results:
+            last = list(results)[-1]
+            what = f"interrupted ({interrupts.describe(signals)}) after the {last} run"
+        else:
+            what = f"interrupted ({interrupts.describe(signals)}) before any run was simulated"
+        not_run = [label for label in labels if label not in results]
+        tail = f"; not run: {', '.join(not_run)}" if not_run else ""
+        raise Interrupted(f"{what}; {written.kept(results)}{tail}")
+    failed = [(k, r) for k, r in results.items() if not r.complete]
+    if failed:
+        label, r = failed[0]
+        raise SimulationDiverged(
+            f"{label} run stopped early: {r.message}; "
+            f"what was simulated is kept in {out / label / RUN_FILE_NAME}",
+            float(r.run.t[-1]) if r.run.num_samples else 0.0,
+            r,
+        )
+    return results
+
+
+class _Written:
+    """The outputs a comparison has written, by their final names, for its messages."""
+
+    def __init__(self, out: Path, staged: bool) -> None:
+        self.out, self.staged = out, staged
+        self.names: list[str] = []
+
+    def add(self, name: str) -> None:
+        self.names.append(name)
+
+    def kept(self, results: dict[str, SimulationResult]) -> str:
+        """``"kept OUT/robot.urdf, OUT/adaptive/trajectory.npz (incomplete), ..."``."""
+        if not results:
+            return "nothing was kept" + ("" if self.staged else f" but {self.out / 'robot.urdf'}")
+        parts = []
+        for name in self.names:
+            label = name.split("/")[0]
+            incomplete = label in results and not results[label].complete
+            parts.append(f"{self.out / name}" + (" (incomplete)" if incomplete else ""))
+        return "kept " + ", ".join(parts)
+
+    def after_failure(self) -> str:
+        if self.staged:
+            return f"{self.out} is as it was (the new outputs are not kept)"
+        if not self.names:
+            return "nothing was written"
+        return "kept " + ", ".join(str(self.out / name) for name in self.names)
+
+
+def _run_and_write(
+    scenario: Scenario,
+    plans: dict[str, Any],
+    labels: list[str],
+    target: Path,
+    written: _Written,
+    fmt: str,
+    progress: bool,
+    log: Callable[[str], None] | None,
+    user_metadata: dict[str, Any],
+) -> dict[str, SimulationResult]:
+    """Run the planned runs one after the other into ``target``, then the summary and figures.
+
+    Stops before the next run once a signal came (:func:`ffadapt.interrupts.pending`) or a
+    run was interrupted. Returns the results by label (the runs that were made).
+    """
+    write_atomic(target / "robot.urdf", scenario.true_urdf_xml())
+    written.add("robot.urdf")
     results: dict[str, SimulationResult] = {}
     t0 = time.perf_counter()
     for label in labels:
+        if interrupts.pending():
+            break
         if log:
             log(f"simulating {label} ...")
         extra = {**user_metadata, "run": label}
-        res = plans[label].run(progress=progress, extra_metadata=extra)
-        (out / label).mkdir(exist_ok=True)
-        save_run(out / label / RUN_FILE_NAME, res.run)
+        try:
+            res = plans[label].run(progress=progress, extra_metadata=extra)
+        except KeyboardInterrupt:  # in the instant before or after the loop: this run is lost
+            break
+        make_dirs(target / label)
+        save_run(target / label / RUN_FILE_NAME, res.run)
+        written.add(f"{label}/{RUN_FILE_NAME}")
         results[label] = res
         if res.stop_reason == "interrupted":  # keep it, write what there is, run no more
             break
@@ -143,11 +280,14 @@ def run_comparison(
             overlap = overlap_warning(label, res.metadata.get("min_clearance"), res.run.clearance)
             if overlap:
                 log(overlap)
+    if not results:
+        return results
+    first = next(iter(results.values()))
     summary = {
         "scenario": scenario.name,
         "settings": {
             k: v
-            for k, v in results[labels[0]].metadata.items()
+            for k, v in first.metadata.items()
             if k
             in (
                 "dt",
@@ -182,25 +322,11 @@ def run_comparison(
         b = results["non_adaptive"].metrics.get("final_second_rms_position_error", np.nan)
         summary["improvement_final_second_rms_position"] = float(b / a) if a > 0 else None
     text = json.dumps(finite_or_null(summary), indent=2, default=json_default, allow_nan=False)
-    write_atomic(out / "summary.json", text)
-    write_figures({k: r.run for k, r in results.items() if r.run.num_samples > 1}, out, fmt=fmt)
-    interrupted = [k for k, r in results.items() if r.stop_reason == "interrupted"]
-    if interrupted:
-        label = interrupted[0]
-        kept = ", ".join(
-            f"{out / k / RUN_FILE_NAME}" + ("" if r.complete else " (incomplete)")
-            for k, r in results.items()
-        )
-        raise Interrupted(f"{results[label].message}; kept {kept}, summary.json and figures")
-    failed = [(k, r) for k, r in results.items() if not r.complete]
-    if failed:
-        label, r = failed[0]
-        raise SimulationDiverged(
-            f"{label} run stopped early: {r.message}; "
-            f"what was simulated is kept in {out / label / RUN_FILE_NAME}",
-            float(r.run.t[-1]) if r.run.num_samples else 0.0,
-            r,
-        )
+    write_atomic(target / "summary.json", text)
+    written.add("summary.json")
+    drawn = {k: r.run for k, r in results.items() if r.run.num_samples > 1}
+    for path in write_figures(drawn, target, fmt=fmt):
+        written.add(path.name)
     return results
 
 
