@@ -106,6 +106,48 @@ def real(x: object, name: str) -> float:
     return float(x)
 
 
+def whole(
+    x: object, name: str, *, low: int | None = None, high: int | None = None, floats: bool = False
+) -> int:
+    """``x`` as an int in ``[low, high]``, else :class:`ConfigError` naming ``name``.
+
+    Python and numpy integers are taken, never a bool; a float only with ``floats`` and only
+    if it is whole (``2.0``, not ``2.5``).
+    """
+    if isinstance(x, (bool, np.bool_)):
+        raise ConfigError(f"{name}: expected a whole number, got {type(x).__name__} {brief(x)}")
+    if isinstance(x, (float, np.floating)) and floats:
+        if not (math.isfinite(x) and float(x).is_integer()):
+            raise ConfigError(f"{name} = {brief(x)}: expected a whole number")
+        x = int(x)
+    if not isinstance(x, (int, np.integer)):
+        raise ConfigError(f"{name}: expected a whole number, got {type(x).__name__} {brief(x)}")
+    value = int(x)
+    if low is not None and value < low:
+        raise ConfigError(f"{name} = {value}: expected a whole number >= {low}")
+    if high is not None and value > high:
+        raise ConfigError(f"{name} = {brief(value, 30)}: at most {high:.3g}")
+    return value
+
+
+def real_array(x: object) -> np.ndarray | None:
+    """A new float64 array of ``x`` if it holds real numbers, else None.
+
+    Real numbers are integers and floats; bools, complex numbers, strings, Python objects and
+    ragged sequences give None (the caller names what is wrong). The copy is the caller's:
+    whoever gave ``x`` cannot change it afterwards.
+    """
+    if isinstance(x, np.ndarray):  # the hot path: a controller's torque
+        return x.astype(np.float64) if x.dtype.kind in "iuf" else None
+    try:
+        a = np.asarray(x)
+    except Exception:  # ragged lists, objects that refuse conversion
+        return None
+    if a.dtype.kind not in "iuf":
+        return None
+    return np.array(a, dtype=float)
+
+
 def check_flag(x: object, name: str) -> bool:
     """``x`` as a bool (True, False or a numpy bool), else :class:`ConfigError` naming ``name``.
 

@@ -23,6 +23,7 @@ The controller sees only the measured state and its own estimates, never the pla
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -34,11 +35,63 @@ from ..control.controller import Controller, ControlOutput
 from ..control.signals import Measurement, Reference
 from ..exceptions import ConfigError, SimulationDiverged, SingularityError
 from ..robot.model import FreeFloatingRobot
-from ..validation import all_finite, check_type
+from ..validation import all_finite, brief, check_type, real_array, whole
 from .actuators import ActuatorModel, Actuators
 from .recording import Recorder, SimulationResult, lyapunov_functions, world_aligned, world_momentum
 from .sensors import SensorModel, SensorNoise
 from .settings import RunSettings
+
+#: the most entries of a controller's continuous state (a million floats, 8 MB: the
+#: acceleration-based rival has ~500; more is a mistake that would allocate without end)
+MAX_CONTROLLER_STATE = 1_000_000
+
+
+def controller_state_size(controller: Controller) -> int:
+    """``controller.state_size()``, checked: a whole number in ``[0, MAX_CONTROLLER_STATE]``.
+
+    Raises:
+        ConfigError: it raised, or returned anything else (``-1``, ``2.5``, ``"3"``,
+            ``True``, ``10**12``), naming the controller.
+    """
+    name = f"{type(controller).__name__}.state_size()"
+    try:
+        size = controller.state_size()
+    except Exception as e:
+        raise ConfigError(f"{name} raised {type(e).__name__}: {_first_line(e)}") from e
+    return whole(size, name, low=0, high=MAX_CONTROLLER_STATE)
+
+
+def check_discrete_time(controller: Controller, settings: RunSettings) -> None:
+    """Refuse a discrete-time controller run in another mode or at another rate.
+
+    A controller with a ``control_period`` attribute [s] (the acceleration-based rival:
+    its estimator differentiates the measured velocity over it) is built for sampled mode
+    at that period.
+
+    Raises:
+        ConfigError: continuous mode, or a control period that differs by more than 1e-9
+            relative.
+    """
+    period = getattr(controller, "control_period", None)
+    if period is None:
+        return
+    name = type(controller).__name__
+    if settings.mode != "sampled":
+        raise ConfigError(
+            f"{name} is built for sampled mode at a control period of {period:g} s; "
+            f"it cannot run in {settings.mode} mode"
+        )
+    if abs(settings.control_period - period) > 1e-9 * period:
+        raise ConfigError(
+            f"{name} is built for a control period of {period:g} s "
+            f"({1 / period:g} Hz); the run's is {settings.control_period:g} s "
+            f"({1 / settings.control_period:g} Hz)"
+        )
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).splitlines()[0] if str(e) else ""
+    return text[:200]
 
 
 class _Stop(Exception):
@@ -107,6 +160,8 @@ class Simulator:
         if actuators is not None:
             check_type(actuators, ActuatorModel, "actuators")
         check_sensing(settings.mode, sensors, actuators)
+        check_discrete_time(controller, settings)
+        self.state_size = controller_state_size(controller)
         self.settings = settings
         self.sensors: SensorModel | None = None
         if sensors is not None:  # sampled mode (check_sensing)
@@ -137,15 +192,57 @@ class Simulator:
         # stage is the next step's first (the trajectory is a function of t alone)
         self._refs: list[tuple[float, Reference]] = []
         self._rk4_weights = (self.dt / 6.0) * np.array([1.0, 2.0, 2.0, 1.0])
+        self._p: int | None = None  # entries of the controller's parameter estimate
+        try:
+            self._checked_reference(0.0)  # a trajectory that fails at the start is refused now
+        except _Stop as e:
+            raise ConfigError(f"trajectory: {e}") from e
 
     # ------------------------------------------------------------------ pieces
     def _reference(self, t: float) -> Reference:
         for tk, ref in self._refs:
             if tk == t:
                 return ref
-        ref = self.trajectory(t)
+        ref = self._checked_reference(t)
         self._refs = [self._refs[-1], (t, ref)] if self._refs else [(t, ref)]
         return ref
+
+    def _checked_reference(self, t: float) -> Reference:
+        """The trajectory at ``t`` as the loop's own :class:`Reference` (checked copies).
+
+        Raises :class:`_Stop` (``controller_error``: the reference is part of the control
+        system) when the trajectory raises or returns anything but finite (7,), (6,), (6,)
+        arrays of a unit quaternion pose.
+        """
+        try:
+            ref = self.trajectory(t)
+        except Exception as e:
+            raise _Stop(
+                "controller_error",
+                f"trajectory error at t = {t:.6g} s: {type(e).__name__}: {_first_line(e)}",
+            ) from e
+        if not isinstance(ref, Reference):
+            raise _Stop(
+                "controller_error",
+                f"the trajectory returned {type(ref).__name__} at t = {t:.6g} s, "
+                "expected a Reference",
+            )
+        parts = []
+        for name, size in (("pose", 7), ("twist", 6), ("accel", 6)):
+            a = real_array(getattr(ref, name))
+            if a is None or a.shape != (size,) or not all_finite(a):
+                raise _Stop(
+                    "non_finite" if a is not None and a.shape == (size,) else "controller_error",
+                    f"the trajectory's {name} at t = {t:.6g} s is "
+                    f"{brief(getattr(ref, name), 50)}, expected {size} finite numbers",
+                )
+            parts.append(a)
+        if abs(float(parts[0][3:] @ parts[0][3:]) - 1.0) > 2e-6:
+            raise _Stop(
+                "controller_error",
+                f"the trajectory's pose at t = {t:.6g} s has a quaternion that is not unit",
+            )
+        return Reference(*parts)
 
     def _measure(self, t: float, q: np.ndarray, v: np.ndarray) -> Measurement:
         """What the controller sees of the true state at ``t``.
@@ -174,8 +271,15 @@ class Simulator:
         if measurement is None:
             measurement = self._measure(t, q, v)
         self._measurement = measurement
+        # the controller gets copies: whatever it does to them, the plant, the reference of
+        # the other stages and the record are the loop's own
+        given = (
+            Measurement(measurement.t, measurement.q.copy(), measurement.v.copy()),
+            Reference(ref.pose.copy(), ref.twist.copy(), ref.accel.copy()),
+            xc.copy(),
+        )
         try:
-            out = self.controller.compute(measurement, ref, xc)
+            out = self.controller.compute(*given)
         except SingularityError as e:
             raise _Stop("singularity", f"stopped at t = {t:.6g} s: {e}") from e
         except (FloatingPointError, ArithmeticError) as e:
@@ -189,17 +293,54 @@ class Simulator:
                 f"controller error at t = {t:.6g} s: {type(e).__name__}"
                 + (f": {what}" if what else ""),
             ) from e
-        tau, xdot = out.tau, out.state_derivative
-        if getattr(tau, "shape", None) != (self.n,) or getattr(xdot, "shape", None) != xc.shape:
+        return self._checked_output(out, t, xc.shape), ref
+
+    def _checked_output(self, out: object, t: float, x_shape: tuple[int, ...]) -> ControlOutput:
+        """The controller's output as the loop's own :class:`ControlOutput` (checked copies).
+
+        Raises :class:`_Stop`: ``controller_error`` for anything but a ControlOutput, arrays
+        that are not real numbers (None, complex, objects) or of the wrong size;
+        ``non_finite`` for a NaN or infinite torque.
+        """
+        if not isinstance(out, ControlOutput):
             raise _Stop(
                 "controller_error",
-                f"controller returned tau of shape {np.shape(tau)} and state_derivative of "
-                f"shape {np.shape(xdot)} at t = {t:.6g} s, expected ({self.n},) and "
-                f"{xc.shape}",
+                f"controller returned {type(out).__name__} {brief(out, 40)} at t = {t:.6g} s, "
+                "expected a ControlOutput",
+            )
+        tau, xdot = real_array(out.tau), real_array(out.state_derivative)
+        for name, given, a in (
+            ("tau", out.tau, tau),
+            ("state_derivative", out.state_derivative, xdot),
+        ):
+            if a is None:
+                kind = getattr(getattr(given, "dtype", None), "name", type(given).__name__)
+                raise _Stop(
+                    "controller_error",
+                    f"controller returned a {name} of {kind} at t = {t:.6g} s, "
+                    "expected real numbers",
+                )
+        assert tau is not None and xdot is not None
+        if tau.shape != (self.n,) or xdot.shape != x_shape:
+            raise _Stop(
+                "controller_error",
+                f"controller returned tau of shape {tau.shape} and state_derivative of "
+                f"shape {xdot.shape} at t = {t:.6g} s, expected ({self.n},) and "
+                f"{x_shape}",
             )
         if not all_finite(tau):
             raise _Stop("non_finite", f"controller returned a non-finite torque at t = {t:.6g} s")
-        return out, ref
+        v_r = out.reference_velocity
+        if v_r is not None:
+            v_r = real_array(v_r)
+            if v_r is None or v_r.shape != (6 + self.n,):
+                raise _Stop(
+                    "controller_error",
+                    f"controller returned a reference_velocity of "
+                    f"{brief(out.reference_velocity, 40)} at t = {t:.6g} s, expected None or "
+                    f"{6 + self.n} numbers",
+                )
+        return ControlOutput(tau, xdot, v_r, out.a_hat)
 
     def _rk4_step(
         self,
@@ -267,7 +408,9 @@ class Simulator:
         out: ControlOutput,
         ref: Reference,
         xc: np.ndarray,
+        estimate: bool = True,
     ) -> None:
+        """Row ``rec.k`` at ``t`` (``estimate``: ask the controller for its estimate)."""
         k = rec.k
         d = rec.data
         robot = self.robot
@@ -293,20 +436,87 @@ class Simulator:
         d["ee_twist"][k] = world_aligned(q[:7], v[:6])
         d["ee_pose_des"][k] = ref.pose
         d["ee_twist_des"][k] = ref.twist
-        a_hat = self.controller.parameter_estimate(xc)
+        a_hat = self._estimate(xc, t) if estimate else None
         if a_hat is not None and d["a_hat"].shape[1] == len(a_hat):
             d["a_hat"][k] = a_hat
-        if self._Gamma is not None and out.reference_velocity is not None and a_hat is not None:
+        if (
+            self._Gamma is not None
+            and out.reference_velocity is not None
+            and a_hat is not None
+            and a_hat.shape == self.a_true.shape  # type: ignore[union-attr]
+        ):
             V, V_paper = lyapunov_functions(
                 pin.crba(self.plant, self.pdata, q),
                 out.reference_velocity - v,
                 self.a_true - a_hat,
                 self._Gamma,
             )
-            d["lyapunov"][k] = V
-            d["lyapunov_paper"][k] = V_paper
+            # an overflow is "not defined" (NaN): a run file holds no infinity
+            d["lyapunov"][k] = V if math.isfinite(V) else math.nan
+            d["lyapunov_paper"][k] = V_paper if math.isfinite(V_paper) else math.nan
         d["momentum"][k] = world_momentum(self.plant, self.pdata, q, v)
         rec.k += 1
+
+    def _estimate(self, xc: np.ndarray, t: float) -> np.ndarray | None:
+        """The controller's parameter estimate in state ``xc`` (a checked copy, or None).
+
+        Raises :class:`_Stop`: ``controller_error`` when ``parameter_estimate`` raises or
+        returns anything but None or a vector of real numbers of one length throughout;
+        ``non_finite`` for an infinite entry (NaN is "not estimated").
+        """
+        try:
+            given = self.controller.parameter_estimate(xc.copy())
+        except Exception as e:
+            raise _Stop(
+                "controller_error",
+                f"controller error at t = {t:.6g} s: parameter_estimate raised "
+                f"{type(e).__name__}" + (f": {_first_line(e)}" if str(e) else ""),
+            ) from e
+        if given is None and not self._p:
+            return None
+        a = real_array(given)
+        if a is None or a.ndim != 1 or (self._p is not None and a.shape[0] != self._p):
+            raise _Stop(
+                "controller_error",
+                f"controller's parameter_estimate returned {brief(given, 40)} at t = {t:.6g} s, "
+                f"expected None or {self._p if self._p is not None else 'a vector of'} numbers",
+            )
+        if np.isinf(a).any():
+            raise _Stop(
+                "non_finite", f"controller's parameter_estimate is infinite at t = {t:.6g} s"
+            )
+        return a
+
+    def _start(self, measurement: Measurement, ref: Reference) -> np.ndarray:
+        """The controller's initial state, checked: ``state_size()`` finite real numbers.
+
+        Raises :class:`_Stop` (``controller_error``, or ``non_finite``) otherwise.
+        """
+        given = (
+            Measurement(measurement.t, measurement.q.copy(), measurement.v.copy()),
+            Reference(ref.pose.copy(), ref.twist.copy(), ref.accel.copy()),
+        )
+        try:
+            x = self.controller.initial_state(*given)
+        except SingularityError as e:
+            raise _Stop("singularity", f"stopped at t = 0 s: {e}") from e
+        except Exception as e:
+            raise _Stop(
+                "controller_error",
+                f"controller error at t = 0 s: initial_state raised {type(e).__name__}"
+                + (f": {_first_line(e)}" if str(e) else ""),
+            ) from e
+        a = real_array(x)
+        if a is None or a.shape != (self.state_size,):
+            shape = a.shape if a is not None else type(x).__name__
+            raise _Stop(
+                "controller_error",
+                f"controller's initial_state returned {shape} at t = 0 s, but its "
+                f"state_size() is {self.state_size}",
+            )
+        if not all_finite(a):
+            raise _Stop("non_finite", "controller's initial_state is not finite at t = 0 s")
+        return a
 
     def _check(self, t: float, q: np.ndarray, v: np.ndarray, xc: np.ndarray) -> None:
         """Raise :class:`_Stop` if the state after a step is not finite or beyond a limit."""
@@ -319,6 +529,18 @@ class Simulator:
                     raise _Stop(
                         "joint_limit", f"joint {name} left its position limits at t = {t:.6g} s"
                     )
+
+    def _record_start(self, rec: Recorder, q0: np.ndarray, v0: np.ndarray, ref0: Reference) -> None:
+        """The start as the one row of a run that stopped before recording any.
+
+        The state at t = 0 with zero torque (none was applied: the plant never moved) and
+        the estimate of the initial state where the controller gives one (else NaN).
+        """
+        q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        zero = ControlOutput(np.zeros(self.n), np.zeros(self.state_size))
+        if self.actuators is not None:
+            self.actuators.reset()
+        self._record(rec, 0.0, q, v, zero, ref0, np.zeros(self.state_size), estimate=False)
 
     # ------------------------------------------------------------------ run
     def run(
@@ -350,22 +572,18 @@ class Simulator:
     ) -> SimulationResult:
         """:meth:`run`'s loop."""
         ctrl_steps, rows = self.settings.control_steps, self.settings.rows
-        p = 0
-        probe = self.controller.parameter_estimate(np.zeros(self.controller.state_size()))
-        if probe is not None:
-            p = len(probe)
         groups = ("sensors",) * (self.sensors is not None) + ("actuators",) * (
             self.actuators is not None
         )
-        rec = Recorder(rows, self.n, p, groups)
         q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        xc = np.zeros(self.state_size)
         self._refs = []
-        ref0 = self._reference(0.0)
+        ref0 = self._reference(0.0)  # checked when the loop was built
         for model in (self.sensors, self.actuators):
             if model is not None:
                 model.reset()
         measurement0 = self._measure(0.0, q, v)  # the first sample serves both calls at t = 0
-        xc = np.asarray(self.controller.initial_state(measurement0, ref0), dtype=float)
+        self._measurement = measurement0
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -381,7 +599,13 @@ class Simulator:
         t0 = time.perf_counter()
         message = reason = ""
         step = 0
+        rec: Recorder | None = None
+        self._p = None
         try:
+            probe = self._estimate(xc, 0.0)  # its size sets the a_hat columns
+            self._p = 0 if probe is None else len(probe)
+            rec = Recorder(rows, self.n, self._p, groups)
+            xc = self._start(measurement0, ref0)
             for c in range(ctrl_steps + 1):
                 t = c * self.substeps * self.dt
                 out, ref = self._control(t, q, v, xc, measurement0 if c == 0 else None)
@@ -414,6 +638,10 @@ class Simulator:
         finally:
             if bar is not None:
                 bar.close()
+        if rec is None:
+            rec = Recorder(rows, self.n, self._p or 0, groups)
+        if rec.k == 0:  # stopped before its first row: the start, where no torque acted
+            self._record_start(rec, q0, v0, ref0)
         result = SimulationResult(
             arrays=rec.trimmed(),
             complete=not message,
