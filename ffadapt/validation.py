@@ -9,7 +9,10 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import stat
 from typing import Any, TypeVar
 
 import numpy as np
@@ -47,6 +50,42 @@ def check_vector(x: object, size: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise StateError(name, "non-finite entry")
     return a
+
+
+def read_regular_file(path: str | os.PathLike[str], max_bytes: int) -> bytes | None:
+    """The bytes of the regular file ``path``, or None.
+
+    None: missing, not a regular file, larger than ``max_bytes``, or unreadable.
+
+    Opened without blocking and checked on the open file: a FIFO put where a file was
+    expected (a sweep's part) is never waited on, whenever it appeared.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except (OSError, ValueError):
+        return None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > max_bytes:
+            return None
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(max_bytes + 1)
+        return data if len(data) <= max_bytes else None
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+
+
+def load_json(text: str | bytes) -> Any:
+    """``json.loads(text)``; :class:`ValueError` also for input nested too deep to parse.
+
+    A document nested 100 000 levels deep made the parser raise RecursionError.
+    """
+    try:
+        return json.loads(text)
+    except RecursionError as e:
+        raise ValueError("JSON nested too deeply") from e
 
 
 def check_unit_quaternion(x: np.ndarray, name: str, tol: float = 1e-6) -> None:

@@ -163,3 +163,36 @@ def test_an_ignored_signal_stays_ignored() -> None:
             assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+# --------------------------------------------------------------------------- sweeps
+
+
+def test_a_signal_while_a_part_is_written_keeps_the_part(tmp_path: Path, monkeypatch) -> None:
+    from test_sweep import fake_evaluate
+
+    from ffadapt.exceptions import Interrupted
+    from ffadapt.studies import sweep as S
+    from ffadapt.studies.sweep.storage import SweepDirectory
+
+    monkeypatch.setattr(
+        SweepDirectory, "write_part", _signalling(SweepDirectory.write_part, signal.SIGINT, 3)
+    )
+    out = tmp_path / "s"
+    with pytest.raises(Interrupted, match="1 of 4 draws are kept"):
+        S.run_sweep(S.load_config(), 4, out, workers=1, evaluate=fake_evaluate, progress=False)
+    assert len(list((out / "parts").glob("draw_*.json"))) == 1
+
+
+def test_a_signal_while_the_table_is_written_keeps_the_table(tmp_path: Path, monkeypatch) -> None:
+    from test_sweep import fake_evaluate
+
+    import ffadapt.studies.sweep.run as R
+    from ffadapt.exceptions import Interrupted
+    from ffadapt.studies import sweep as S
+
+    monkeypatch.setattr(R, "_write_outputs", _signalling(R._write_outputs, signal.SIGTERM))
+    out = tmp_path / "s"
+    with pytest.raises(Interrupted, match=r"all 2 draws are kept .* sweep\.parquet"):
+        S.run_sweep(S.load_config(), 2, out, workers=1, evaluate=fake_evaluate, progress=False)
+    assert (out / "sweep.parquet").is_file() and len(list(out.glob("sweep_*.png"))) == 3

@@ -9,7 +9,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ...exceptions import ConfigError, FFAdaptError, Interrupted
+from ... import interrupts
+from ...exceptions import ConfigError, FFAdaptError, Interrupted, OutputError
+from ...outputs import lock_directory
+from ...validation import check_flag, whole
 from .backends import Backend, WorkerLost, check_scheduler, make_backend
 from .config import SweepConfig
 from .draws import Draw, make_draw
@@ -93,49 +96,109 @@ def run_sweep(
     if n > MAX_DRAWS:
         raise ConfigError(f"--n {n}: at most {MAX_DRAWS:.0e} draws in one sweep directory")
     check_scheduler(scheduler, workers)
+    for flag, value in (("progress", progress), ("force", force), ("csv", csv), ("plots", plots)):
+        check_flag(value, flag)
+    max_attempts = whole(max_attempts, "max_attempts", low=1, high=1000)
     d = SweepDirectory(out)
     d.check_config(config, force)
     check_evaluator(evaluate, config)
     fingerprint = config.fingerprint(_qualified_name(evaluate))
-    done, foreign = ({}, []) if force else d.scan(n, fingerprint)
-    if foreign:
-        raise ConfigError(
-            f"{d.parts} holds {len(foreign)} draws made with another configuration or evaluator "
-            f"(draw {foreign[0]}, ...); use another --out, or --force to discard them"
-        )
-    todo = [i for i in range(n) if i not in done]
-    backend = make_backend(scheduler, workers, timeout) if todo else None
-    d.start(config, n, force)
-    if backend is not None:
-        try:
-            _evaluate_all(
-                config, todo, d, fingerprint, backend, evaluate, progress, n, max_attempts, on_part
+    lock = lock_directory(d.path) if d.path.is_dir() else None  # a second writer is refused
+    try:
+        done, foreign, damaged = ({}, [], []) if force else d.scan(n, fingerprint, config)
+        if foreign:
+            raise ConfigError(
+                f"{d.parts} holds {len(foreign)} draws made with another configuration or "
+                f"evaluator (draw {foreign[0]}, ...); use another --out, or --force to discard "
+                "them"
             )
-        except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM as the CLI maps it
-            backend.close(cancel=True)
-            kept = len(list(d.parts.glob("draw_*.json")))
-            raise Interrupted(
-                f"interrupted: {kept} of {n} draws are kept in {d.parts}; "
-                "the same command resumes the sweep"
-            ) from e
+        todo = [i for i in range(n) if i not in done]
+        backend = make_backend(scheduler, workers, timeout) if todo else None
+        try:
+            d.start(config, n, force)
+            if lock is None:
+                lock = lock_directory(d.path)
         except BaseException:
-            backend.close(cancel=True)
+            if backend is not None:
+                backend.close(cancel=True)
             raise
-        backend.close()
-    rows = []
-    for i in range(n):
-        part = done.get(i) or d.read_part(i, fingerprint)
-        if part is None:  # pragma: no cover - every evaluated draw has written its part
-            raise FFAdaptError(f"draw {i}: no result in {d.parts}; run again to resume")
-        rows += part
-    table = rows_to_table(rows, config)
-    _write_outputs(table, d, csv)
-    paths = plot_sweep(table, d.path, config.success_threshold) if plots else []
+        if backend is not None:
+            _evaluate_with(config, todo, d, fingerprint, backend, evaluate, progress, n,
+                           max_attempts, on_part)  # fmt: skip
+        # the table and plots: a signal now waits until they are written
+        with interrupts.deferred():
+            rows = []
+            for i in range(n):
+                part = done.get(i) or d.read_part(i, fingerprint)
+                if part is None:  # a part damaged since it was written (by someone else)
+                    raise FFAdaptError(
+                        f"draw {i}: its part in {d.parts} is missing or damaged; "
+                        "run again to evaluate it again"
+                    )
+                rows += part
+            table = rows_to_table(rows, config)
+            _write_outputs(table, d, csv)
+            paths = plot_sweep(table, d.path, config.success_threshold) if plots else []
+        signals = interrupts.take()
+        if signals:
+            raise Interrupted(
+                f"interrupted ({interrupts.describe(signals)}) after the last draw; all {n} "
+                f"draws are kept in {d.parts}, and {d.table_path.name}"
+                + (f", {d.csv_path.name}" if csv else "")
+                + (f" and {len(paths)} plots" if plots else "")
+                + f" in {d.path}"
+            )
+    finally:
+        if lock is not None:
+            os.close(lock)
     wall = time.perf_counter() - t0
     counts = [f"{len(todo)} new in {wall:.0f} s"] if todo else []
     counts += [f"{len(done)} resumed"] if done else []
+    counts += [f"{len(damaged)} damaged parts evaluated again"] if damaged else []
     summary = f"{summary_line(table, config.success_threshold)}; {', '.join(counts)}"
     return SweepResult(table, d.path, n, len(todo), wall, summary, paths)
+
+
+def _evaluate_with(
+    config: SweepConfig,
+    todo: list[int],
+    d: SweepDirectory,
+    fingerprint: str,
+    backend: Backend,
+    evaluate: Evaluator,
+    progress: bool,
+    n: int,
+    max_attempts: int,
+    on_part: Callable[[int], None] | None,
+) -> None:
+    """:func:`_evaluate_all`, its interruption and write failures said in one line.
+
+    Raises:
+        Interrupted: Ctrl-C or SIGTERM; the message says how many draws are kept.
+        OutputError: a part could not be written (a full disk, a file-size limit).
+    """
+    try:
+        _evaluate_all(
+            config, todo, d, fingerprint, backend, evaluate, progress, n, max_attempts, on_part
+        )
+    except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM as the CLI maps it
+        backend.close(cancel=True)
+        kept = len(list(d.parts.glob("draw_*.json")))
+        raise Interrupted(
+            f"interrupted: {kept} of {n} draws are kept in {d.parts}; "
+            "the same command resumes the sweep"
+        ) from e
+    except OutputError as e:
+        backend.close(cancel=True)
+        kept = len(list(d.parts.glob("draw_*.json")))
+        raise OutputError(
+            e.path, f"{e}; {kept} of {n} draws are kept in {d.parts}, and the same command "
+            "resumes the sweep once there is room"
+        ) from e  # fmt: skip
+    except BaseException:
+        backend.close(cancel=True)
+        raise
+    backend.close()
 
 
 #: the default evaluator's name in the fingerprint of every part: its public name, the one
@@ -189,7 +252,9 @@ def _evaluate_all(
     )
 
     def record(draw: Draw, rows: list[dict[str, Any]]) -> None:
-        d.write_part(draw.index, rows, fingerprint)
+        with interrupts.deferred():  # a finished draw is written whole, then the signal acts
+            d.write_part(draw.index, rows, fingerprint)
+        interrupts.honour()
         bar.update()
         if on_part is not None:
             on_part(draw.index)

@@ -16,7 +16,16 @@ from typing import Any
 
 from ..._version import __version__
 from ...exceptions import ConfigError
-from ...outputs import check_layout, check_output_dir, replacing, write_atomic
+from ...outputs import (
+    check_layout,
+    check_output_dir,
+    check_writable,
+    make_dirs,
+    replacing,
+    write_atomic,
+    write_error,
+)
+from ...validation import load_json, read_regular_file
 from .config import SweepConfig, _read_toml, _to_toml, _toml_value, config_from_dict
 from .draws import DRAW_COLUMNS
 from .evaluation import METRIC_COLUMNS, RUNS, STATUS_COLUMNS
@@ -73,13 +82,21 @@ class SweepDirectory:
             )
 
     def start(self, config: SweepConfig, n: int, force: bool = False) -> None:
-        """Create the directory and write ``config.toml`` (``force``: discard old results)."""
-        self.parts.mkdir(parents=True, exist_ok=True)
+        """Create the directory and write ``config.toml`` (``force``: discard old results).
+
+        Raises:
+            OutputError: it cannot be written (read-only, a full disk), in one line.
+        """
+        make_dirs(self.parts, "sweep directory")
+        check_writable(self.parts, "sweep directory")
         if force:
-            for p in self.parts.glob("draw_*.json"):
-                p.unlink()
-            for p in (self.table_path, self.csv_path):
-                p.unlink(missing_ok=True)
+            try:
+                for p in self.parts.glob("draw_*.json"):
+                    p.unlink()
+                for p in (self.table_path, self.csv_path):
+                    p.unlink(missing_ok=True)
+            except OSError as e:
+                raise write_error(p, e) from e
         header = (
             f"# ffadapt {__version__} sweep configuration (resolved); last started with "
             f"n = {n}\n# only [report] may change when resuming into this directory"
@@ -99,40 +116,114 @@ class SweepDirectory:
         text = json.dumps({"draw": index, "fingerprint": fingerprint, "rows": rows})
         _write_atomic(self.part_path(index), text)
 
-    def read_part(self, index: int, fingerprint: str) -> list[dict[str, Any]] | None:
-        """The rows of a finished draw, ``None`` if missing, unreadable or from another config."""
+    def read_part(
+        self, index: int, fingerprint: str, config: SweepConfig | None = None
+    ) -> list[dict[str, Any]] | None:
+        """The rows of a finished draw; ``None`` if missing, damaged or from another config.
+
+        Damaged: not a regular file, not JSON, or rows that are not this draw's
+        (:func:`check_rows`, with the draw recomputed from ``config`` when given).
+        """
         data = self._load(index)
-        return data["rows"] if data and data.get("fingerprint") == fingerprint else None
+        if not data or data.get("fingerprint") != fingerprint:
+            return None
+        return data["rows"] if check_rows(data["rows"], index, config) is None else None
 
     def _load(self, index: int) -> dict[str, Any] | None:
+        raw = read_regular_file(self.part_path(index), MAX_PART_BYTES)
+        if raw is None:  # missing, or not a regular file (a FIFO is never waited on)
+            return None
         try:
-            data = json.loads(self.part_path(index).read_text())
-        except (OSError, ValueError):  # missing, or not ours (parts are written atomically)
+            data = load_json(raw)
+        except ValueError:  # not ours (parts are written atomically), or nested too deep
             return None
         ok = isinstance(data, dict) and data.get("draw") == index and "rows" in data
         return data if ok else None
 
-    def scan(self, n: int, fingerprint: str) -> tuple[dict[int, list[dict[str, Any]]], list[int]]:
-        """The finished draws among ``0..n-1``, and the draws whose part has another fingerprint.
+    def scan(
+        self, n: int, fingerprint: str, config: SweepConfig | None = None
+    ) -> tuple[dict[int, list[dict[str, Any]]], list[int], list[int]]:
+        """The finished draws among ``0..n-1``, those of another fingerprint, the damaged ones.
 
         Returns:
-            ``(done, foreign)``: the rows of each finished draw by index, and the indices
-            whose part was written by another configuration or evaluator.
+            ``(done, foreign, damaged)``: the rows of each finished draw by index; the
+            indices whose part was written by another configuration or evaluator; the
+            indices below ``n`` whose part is unreadable or whose rows are not the draw's
+            (:func:`check_rows`): they are evaluated again, and their part replaced.
         """
-        done, foreign = {}, []
+        done, foreign, damaged = {}, [], []
         for p in sorted(self.parts.glob("draw_*.json")):
             try:
                 i = int(p.stem.removeprefix("draw_"))
             except ValueError:
                 continue
+            if p.name != self.part_path(i).name:  # draw_1.json is not draw_000001.json
+                continue
             data = self._load(i)
             if data is None:
+                if i < n:
+                    damaged.append(i)
                 continue
             if data.get("fingerprint") != fingerprint:
                 foreign.append(i)
             elif i < n:
-                done[i] = data["rows"]
-        return done, foreign
+                if check_rows(data["rows"], i, config) is None:
+                    done[i] = data["rows"]
+                else:
+                    damaged.append(i)
+        return done, foreign, damaged
+
+
+#: the largest part file read [bytes] (a part holds two rows of a few kB)
+MAX_PART_BYTES = 10_000_000
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def check_rows(rows: object, index: int, config: SweepConfig | None = None) -> str | None:
+    """Why ``rows`` are not the table rows of draw ``index``, or None if they are.
+
+    They must be one row per run of :data:`RUNS` (no other, none twice), each a JSON object
+    with ``draw == index``, the draw's columns (equal to the draw recomputed from ``config``
+    when given), the metric columns and any other metrics as numbers (NaN allowed), and
+    ``diverged`` a bool, ``stop_reason`` and ``message`` strings, ``wall_time`` a number.
+    """
+    if not isinstance(rows, list) or len(rows) != len(RUNS):
+        return f"expected {len(RUNS)} rows, got {type(rows).__name__} of {_length(rows)}"
+    if not all(isinstance(r, dict) for r in rows):
+        return "a row is not a JSON object"
+    runs = [r.get("run") for r in rows]
+    if sorted(map(str, runs)) != sorted(RUNS) or len(set(map(str, runs))) != len(RUNS):
+        return f"rows of runs {runs}, expected one of each of {list(RUNS)}"
+    expected = None
+    if config is not None:
+        from .draws import make_draw
+
+        expected = make_draw(config, index).columns()
+    for r in rows:
+        draw = r.get("draw")
+        if not isinstance(draw, int) or isinstance(draw, bool) or draw != index:
+            return f"a row of draw {draw!r} in the part of draw {index}"
+        for k in (*DRAW_COLUMNS, *METRIC_COLUMNS, "wall_time"):
+            if k not in r or not _is_number(r[k]):
+                return f"column {k!r} is {r.get(k)!r}, expected a number"
+        if expected is not None and any(
+            not math.isclose(r[k], v, rel_tol=1e-12, abs_tol=1e-300) for k, v in expected.items()
+        ):
+            return f"the draw's columns are not those of draw {index}"
+        for k, types in (("diverged", (bool,)), ("stop_reason", (str,)), ("message", (str,))):
+            if not isinstance(r.get(k), types):
+                return f"column {k!r} is {r.get(k)!r}, expected {types[0].__name__}"
+        other = set(r) - {"draw", "run", *DRAW_COLUMNS, *METRIC_COLUMNS, *STATUS_COLUMNS}
+        if any(not isinstance(k, str) or not _is_number(r[k]) for k in other):
+            return "an extra metric that is not a number"
+    return None
+
+
+def _length(x: object) -> str:
+    return f"length {len(x)}" if isinstance(x, (list, dict, str)) else "no length"
 
 
 def _diff(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> list[str]:
