@@ -43,7 +43,7 @@ def check_vector(x: object, size: int, name: str) -> np.ndarray:
     """
     try:
         a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:  # OverflowError: 10**400
         raise StateError(name, f"not a vector of numbers ({type(x).__name__})") from e
     if a.shape != (size,):
         raise StateError(name, f"shape {a.shape} but expected ({size},)")
@@ -138,11 +138,32 @@ def check_type(x: _T, types: type | tuple[type, ...], name: str) -> _T:
 def real(x: object, name: str) -> float:
     """``x`` as a float (a real number, not a bool or a string), else :class:`ConfigError`.
 
-    NaN and infinities pass (callers check ranges).
+    Python and numpy numbers are taken (``np.float32``, ``np.int64``); an integer beyond
+    the floats (``10**400``) is refused, naming ``name``. NaN and infinities pass (callers
+    check ranges).
     """
-    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
         raise ConfigError(f"{name}: expected a number, got {type(x).__name__} {brief(x)}")
-    return float(x)
+    try:
+        return float(x)
+    except OverflowError as e:
+        raise ConfigError(f"{name}: {brief(x, 30)} is beyond any floating-point number") from e
+
+
+def finite_real(x: object, name: str, *, positive: bool = False, low: float | None = None) -> float:
+    """``x`` as a finite float (:func:`real`), ``> 0`` if ``positive``, ``>= low`` if given.
+
+    Raises:
+        ConfigError: naming ``name``, the value and what was expected.
+    """
+    value = real(x, name)
+    if not math.isfinite(value):
+        raise ConfigError(f"{name} = {value!r}: expected a finite number")
+    if positive and not value > 0:
+        raise ConfigError(f"{name} = {value!r}: expected a positive number")
+    if low is not None and not value >= low:
+        raise ConfigError(f"{name} = {value!r}: expected a number >= {low:g}")
+    return value
 
 
 def whole(

@@ -45,6 +45,7 @@ from ..dynamics.parameters import BODY_PARAMETER_NAMES
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
+from ..validation import real, real_array
 from .adaptive import AdaptiveController
 from .controller import Controller, ControlOutput
 from .gains import Gains
@@ -103,6 +104,10 @@ class AccelerationBasedController(Controller):
             robot, gains, a_hat0, adapt=False, reading=reading, dls_damping=dls_damping,
             nullspace_gain=nullspace_gain, centering_gain=centering_gain, regressor=regressor,
         )  # fmt: skip
+        control_period = real(control_period, "control_period")
+        filter_cutoff = real(filter_cutoff, "filter_cutoff")
+        forgetting = real(forgetting, "forgetting")
+        residual_std = real(residual_std, "residual_std")
         for name, value, ok in (
             ("control_period", control_period, control_period > 0),
             ("filter_cutoff", filter_cutoff, filter_cutoff > 0),
@@ -124,12 +129,18 @@ class AccelerationBasedController(Controller):
         self.residual_std = float(residual_std)
         if prior_std is None:
             prior_std = np.tile(DEFAULT_PRIOR_STD, self.p // len(BODY_PARAMETER_NAMES))
-        prior_std = np.asarray(prior_std, dtype=float)
-        if prior_std.shape != (self.p,) or not np.all(np.isfinite(prior_std) & (prior_std > 0)):
+        prior_std = real_array(prior_std)
+        if (
+            prior_std is None
+            or prior_std.shape != (self.p,)
+            or not np.all(np.isfinite(prior_std) & (prior_std > 0))
+        ):
             raise ConfigError(f"prior_std: expected {self.p} positive numbers")
         self.prior_std = prior_std
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.filter_cutoff * self.control_period)
-        effort = np.inf if effort_limits is None else np.asarray(effort_limits, dtype=float)
+        effort = np.inf if effort_limits is None else real_array(effort_limits)
+        if effort is None or np.shape(effort) not in ((), (self.n,)):
+            raise ConfigError(f"effort_limits: expected {self.n} positive numbers")
         self._effort = self.torque_law._zeros_n + effort  # URDF order
         if self._effort.shape != (self.n,) or not np.all(self._effort > 0):
             raise ConfigError(f"effort_limits: expected {self.n} positive numbers")

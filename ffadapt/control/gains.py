@@ -17,7 +17,7 @@ PAPER_GAMMA_INV_TARGET = (1e3, 0.1, 0.1, 0.1, 5e3, 5e3, 5e3, 5e-4, 5e-4, 5e-4)
 def _spd(name: str, M: np.ndarray, size: int, allow_zero: bool = False) -> np.ndarray:
     try:
         M = np.asarray(M, dtype=float)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:  # OverflowError: 10**400
         raise GainError(name, f"not a matrix or diagonal of numbers ({e})") from e
     if M.ndim == 1:
         M = np.diag(M)

@@ -145,6 +145,37 @@ def is_physical(pi: np.ndarray, tol: float = 0.0) -> bool:
     return bool(eig[0] > tol and eig[2] <= eig[0] + eig[1] + 1e-12 * eig[2])
 
 
+def check_physical(a: np.ndarray, name: str) -> None:
+    """Refuse parameters (10 per body, base then target) that are not rigid bodies.
+
+    Each body needs a mass in ``(0, MAX_MASS]``, a centre of mass within ``MAX_LENGTH`` of
+    its frame, and a rotational inertia about it with entries up to ``MAX_INERTIA``, positive
+    definite and satisfying the triangle inequality (the bounds of
+    :mod:`ffadapt.validation`: a space station's mass and size, well beyond any robot).
+
+    Raises:
+        ConfigError: naming ``name``, the body and what is wrong.
+    """
+    from ..exceptions import ConfigError
+    from ..validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS
+
+    for b, body in enumerate(BODIES[: len(a) // 10]):
+        m, c, Ic = dynamic_to_physical(a[10 * b : 10 * b + 10])
+        what = f"{name}: the {body} is not a rigid body"
+        if not (m > 0 and m <= MAX_MASS):
+            raise ConfigError(f"{what}: mass {m:.6g} kg (expected > 0 and <= {MAX_MASS:g} kg)")
+        if not np.all(np.abs(c) <= MAX_LENGTH):
+            raise ConfigError(f"{what}: centre of mass {c.tolist()} is over {MAX_LENGTH:g} m away")
+        if not np.all(np.abs(Ic) <= MAX_INERTIA):
+            raise ConfigError(f"{what}: an inertia entry is above {MAX_INERTIA:g} kg m^2")
+        eig = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
+        if not (eig[0] > 1e-12 * max(eig[2], 1e-300) and eig[2] <= eig[0] + eig[1] + 1e-9 * eig[2]):
+            raise ConfigError(
+                f"{what}: principal moments {np.array2string(eig, precision=4)} kg m^2 are not "
+                "positive or violate the triangle inequality"
+            )
+
+
 def link_parameters(urdf_link: object) -> np.ndarray:
     """The (10,) linear parameters of a yourdfpy link in its own frame (zeros if massless)."""
     inertial = getattr(urdf_link, "inertial", None)

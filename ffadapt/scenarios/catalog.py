@@ -25,7 +25,7 @@ from ..robot.model import FreeFloatingRobot
 from ..sim.actuators import ActuatorModel
 from ..sim.sensors import SensorNoise
 from ..sim.trajectory import Excitation
-from ..validation import brief
+from ..validation import brief, check_type, whole
 from . import paper
 from .scenario import RUN_LABELS, Scenario, planned_parameters
 
@@ -47,6 +47,7 @@ def _section_iv(
     The choices the paper leaves open are documented on :func:`paper_scenario`.
     """
     robot = paper.load_paper_chaser() if robot is None else robot
+    check_type(robot, FreeFloatingRobot, "robot")
     if isinstance(gains, str):
         if gains not in GAIN_SETS:
             raise ConfigError(f"unknown gain set {gains!r}; known: {sorted(GAIN_SETS)}")
@@ -164,7 +165,7 @@ def random_target_scenario(seed: int | None = 0, **options: Any) -> Scenario:
     centre-of-mass deviation uniform in [-0.1, 0.1] m per axis. The planned model is the
     paper's (target zero, base of Table III).
     """
-    rng = np.random.default_rng(0 if seed is None else seed)
+    rng = np.random.default_rng(0 if seed is None else whole(seed, "seed", low=0))
     sc = practical_scenario(**options)
     mass = rng.uniform(70.0, 210.0)
     while True:
@@ -244,8 +245,11 @@ def get_scenario(name: str = "practical", **options: object) -> Scenario:
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ConfigError(f"unknown scenario {brief(name)}; known: {sorted(SCENARIOS)}")
     seed = options.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise ConfigError(f"seed = {brief(seed)}: expected a whole number >= 0")
+    if seed is not None:
+        try:
+            options["seed"] = whole(seed, "seed", low=0)
+        except ConfigError:
+            raise ConfigError(f"seed = {brief(seed)}: expected a whole number >= 0") from None
     try:
         return SCENARIOS[name](**options)
     except TypeError as e:  # an option the factory does not take

@@ -30,7 +30,7 @@ from ..sim.compiled import CompiledSimulator, resolve_backend
 from ..sim.loop import Simulator
 from ..sim.recording import SimulationResult
 from ..sim.settings import RunSettings
-from ..validation import brief, check_type
+from ..validation import brief, check_flag, check_type
 from .scenario import Scenario
 
 
@@ -179,6 +179,9 @@ def _execute(
     """:meth:`RunPlan.run`: the closed loop, then what is derived from its rows."""
     from .._version import __version__
 
+    check_flag(progress, "progress")  # "yes" was taken as true
+    if extra_metadata is not None and not isinstance(extra_metadata, dict):
+        raise ConfigError(f"extra_metadata: expected a dict or None, got {brief(extra_metadata)}")
     sc, ctrl, settings = plan.scenario, plan.controller, plan.settings
     q0, v0 = sc.initial_state()
     with interrupts.delivered():  # the loop keeps its rows when a signal stops it

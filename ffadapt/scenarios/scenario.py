@@ -20,7 +20,12 @@ import pinocchio as pin
 from ..control.acceleration_based import AccelerationBasedController
 from ..control.adaptive import AdaptiveController
 from ..control.gains import Gains
-from ..dynamics.parameters import PARAM_NAMES, dynamic_to_physical, physical_to_dynamic
+from ..dynamics.parameters import (
+    PARAM_NAMES,
+    check_physical,
+    dynamic_to_physical,
+    physical_to_dynamic,
+)
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
@@ -28,7 +33,7 @@ from ..sim.actuators import ActuatorModel
 from ..sim.sensors import SensorNoise
 from ..sim.settings import MAX_STEPS, RunSettings
 from ..sim.trajectory import InclinedCircle
-from ..validation import check_type, check_vector, real
+from ..validation import brief, check_type, check_vector, finite_real, real, whole
 
 #: the runs a comparison may hold: the paper's adaptive controller, the acceleration-based
 #: rival (:mod:`ffadapt.control.acceleration_based`) and the non-adaptive baseline
@@ -114,11 +119,18 @@ class Scenario:
         check_type(self.name, str, "scenario name")
         check_type(self.robot, FreeFloatingRobot, "robot")
         check_type(self.gains, Gains, "gains")
-        n, p = self.robot.n, 10 * (2 if self.robot.target_link else 1)
+        if not self.robot.target_link:  # base and target are the uncertain bodies
+            raise ConfigError(
+                f"robot {self.robot.name!r} has no target link: a scenario's uncertain bodies "
+                "are the base and the grasped target (FreeFloatingRobot.from_urdf(..., "
+                "target_link=...))"
+            )
+        n, p = self.robot.n, 20
         for field_name, size in (("phi0", n), ("base_pose0", 7), ("a_true", p), ("a_nominal", p)):
             object.__setattr__(
                 self, field_name, check_vector(getattr(self, field_name), size, field_name)
             )
+        check_physical(self.a_true, "a_true")  # the plant: negative or 1e200 kg ran to the end
         q = self.base_pose0[3:]
         if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
             raise ConfigError(f"base_pose0: quaternion (x y z w) has norm {np.linalg.norm(q):.6g}")
@@ -134,26 +146,27 @@ class Scenario:
             value = getattr(self, field_name)
             if value is not None and not (math.isfinite(real(value, field_name)) and value > 0):
                 raise ConfigError(f"{field_name} = {value!r}: expected a positive number or None")
-        if self.mode not in ("continuous", "sampled"):
-            raise ConfigError(f"mode = {self.mode!r}: expected continuous or sampled")
-        if self.reading not in ("exact", "printed"):
+        if not isinstance(self.mode, str) or self.mode not in ("continuous", "sampled"):
+            raise ConfigError(f"mode = {brief(self.mode)}: expected continuous or sampled")
+        if not isinstance(self.reading, str) or self.reading not in ("exact", "printed"):
             raise ConfigError(f"reading = {self.reading!r}: expected exact or printed")
         if self.sensors is not None:
             check_type(self.sensors, SensorNoise, "sensors")
         if self.actuators is not None:
             check_type(self.actuators, ActuatorModel, "actuators")
-        if (
-            isinstance(self.sensor_seed, bool)
-            or not isinstance(self.sensor_seed, int)
-            or self.sensor_seed < 0
-        ):
-            raise ConfigError(f"sensor_seed = {self.sensor_seed!r}: expected a whole number >= 0")
+        object.__setattr__(self, "sensor_seed", whole(self.sensor_seed, "sensor_seed", low=0))
         check_type(self.runs, tuple, "runs")
         unknown = [r for r in self.runs if r not in RUN_LABELS]
         if not self.runs or unknown:
             raise ConfigError(f"runs = {self.runs!r}: expected labels from {RUN_LABELS}")
         if self.regressor is None:
             object.__setattr__(self, "regressor", Regressor(self.robot))
+        else:
+            check_type(self.regressor, Regressor, "regressor")
+        try:  # the circle's settings, checked by the circle itself
+            self.trajectory()
+        except TypeError as e:  # a setting InclinedCircle does not take
+            raise ConfigError(f"circle: {e}") from e
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (``dataclasses.replace``; checked as a new one)."""
@@ -192,6 +205,8 @@ class Scenario:
         Raises:
             ConfigError: naming the setting that is wrong (:class:`RunSettings`).
         """
+        if mode is not None and not isinstance(mode, str):
+            raise ConfigError(f"mode {brief(mode)} is not one of ('continuous', 'sampled')")
         mode = self.mode if mode is None else mode
         dt = self.dt if dt is None else dt
         duration = self.duration if duration is None else duration
@@ -252,12 +267,15 @@ class Scenario:
         The paper's adaptive one, its non-adaptive baseline, or the acceleration-based
         rival (sampled mode: it needs the control rate [Hz], default the scenario's).
         """
+        check_type(label, str, "run label")
         if label == "adaptive":
             return self.controller(adapt=True)
         if label == "non_adaptive":
             return self.controller(adapt=False)
         if label == "acceleration_based":
             rate = self.control_rate if control_rate is None else control_rate
+            if rate is not None:
+                rate = finite_real(rate, "control_rate", positive=True)
             if rate is None:
                 raise ConfigError(
                     "the acceleration-based controller needs sampled mode and a control rate"

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ConfigError
+from ..validation import brief, real
 
 
 @dataclass(frozen=True)
@@ -46,16 +47,25 @@ class ActuatorModel:
         Raises:
             ConfigError: a setting is not of its type, negative or not finite.
         """
-        if not isinstance(self.saturate, bool):
+        if not isinstance(self.saturate, (bool, np.bool_)):
             raise ConfigError(f"actuator saturate = {self.saturate!r}: expected true or false")
+        object.__setattr__(self, "saturate", bool(self.saturate))
         for name in ("torque_noise", "lag"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"actuator {name} = {value!r}: expected a number")
-            if not (math.isfinite(value) and value >= 0):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, np.integer, np.floating)
+            ):
+                raise ConfigError(f"actuator {name} = {brief(value)}: expected a number")
+            if not (math.isfinite(real(value, f"actuator {name}")) and value >= 0):
                 raise ConfigError(f"actuator {name} = {value!r}: expected a finite number >= 0")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"actuator seed = {self.seed!r}: expected a whole number >= 0")
+            object.__setattr__(self, name, float(value))
+        if (
+            isinstance(self.seed, (bool, np.bool_))
+            or not isinstance(self.seed, (int, np.integer))
+            or self.seed < 0
+        ):
+            raise ConfigError(f"actuator seed = {brief(self.seed)}: expected a whole number >= 0")
+        object.__setattr__(self, "seed", int(self.seed))
 
     @property
     def sampled_only(self) -> bool:

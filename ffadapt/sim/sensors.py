@@ -59,6 +59,7 @@ import pinocchio as pin
 from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
+from ..validation import brief, real, whole
 
 
 @dataclass(frozen=True)
@@ -99,15 +100,19 @@ class SensorNoise:
         """
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"sensor {f.name} = {value!r}: expected a number")
-            if not (math.isfinite(value) and value >= 0):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, np.integer, np.floating)
+            ):
+                raise ConfigError(f"sensor {f.name} = {brief(value)}: expected a number")
+            if not (math.isfinite(real(value, f"sensor {f.name}")) and value >= 0):
                 raise ConfigError(f"sensor {f.name} = {value!r}: expected a finite number >= 0")
+            if f.name not in ("encoder_counts", "latency"):
+                object.__setattr__(self, f.name, float(value))
         for name in ("encoder_counts", "latency"):
             value = getattr(self, name)
             if value != int(value):
                 raise ConfigError(f"sensor {name} = {value!r}: expected a whole number")
-            object.__setattr__(self, name, int(value))
+            object.__setattr__(self, name, whole(value, f"sensor {name}", floats=True, high=2**62))
         if self.latency > 1000:
             raise ConfigError(f"sensor latency = {self.latency} control periods: at most 1000")
 

@@ -13,6 +13,7 @@ import pinocchio as pin
 
 from ..control.signals import Reference
 from ..exceptions import ConfigError
+from ..validation import brief, check_type, check_unit_quaternion, check_vector, finite_real, real
 
 
 def _smootherstep(t: float, T: float) -> tuple[float, float, float]:
@@ -90,6 +91,12 @@ class Excitation:
             ConfigError: a setting is not a number, negative or not finite, or an
                 orientation setting does not have three entries.
         """
+        for name in ("orientation_amplitude", "orientation_frequency"):
+            value = getattr(self, name)
+            if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list, np.ndarray)):
+                raise ConfigError(f"excitation {name} = {brief(value)}: expected three numbers")
+            if len(value) != 3:
+                raise ConfigError(f"excitation {name} = {brief(value)}: expected three numbers")
         values = {
             "radius_amplitude": [self.radius_amplitude],
             "radius_frequency": [self.radius_frequency],
@@ -97,20 +104,14 @@ class Excitation:
             "orientation_frequency": list(self.orientation_frequency),
             "ramp": [self.ramp],
         }
-        for name, vals in values.items():
-            if name.startswith("orientation") and len(vals) != 3:
-                raise ConfigError(f"excitation {name} = {vals!r}: expected three numbers")
-            for x in vals:
-                if isinstance(x, bool) or not isinstance(x, (int, float, np.floating)):
-                    raise ConfigError(f"excitation {name} = {vals!r}: expected numbers")
-                if not (np.isfinite(x) and x >= 0):
-                    raise ConfigError(f"excitation {name} = {vals!r}: expected finite numbers >= 0")
-        object.__setattr__(
-            self, "orientation_amplitude", tuple(map(float, values["orientation_amplitude"]))
-        )
-        object.__setattr__(
-            self, "orientation_frequency", tuple(map(float, values["orientation_frequency"]))
-        )
+        checked = {
+            name: [finite_real(x, f"excitation {name}", low=0.0) for x in vals]
+            for name, vals in values.items()
+        }
+        for name in ("radius_amplitude", "radius_frequency", "ramp"):
+            object.__setattr__(self, name, checked[name][0])
+        object.__setattr__(self, "orientation_amplitude", tuple(checked["orientation_amplitude"]))
+        object.__setattr__(self, "orientation_frequency", tuple(checked["orientation_frequency"]))
 
     def radius(self, t: float, r0: float) -> tuple[float, float, float]:
         """``r``, ``ṙ``, ``r̈`` at ``t`` [m, m/s, m/s^2] around the radius ``r0``."""
@@ -194,7 +195,36 @@ class InclinedCircle:
     _center: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        """Fix the plane's axes ``u``, ``w`` and the centre from ``start`` and θ0."""
+        """Check the settings; fix the plane's axes ``u``, ``w`` and the centre.
+
+        Raises:
+            ConfigError: a setting that is not a finite number, a radius or period that is
+                not positive, a negative ramp, a direction other than +1 or -1, an excitation
+                that is not an :class:`Excitation` or whose radius amplitude is not below the
+                radius (the radius would reach zero or below).
+            StateError: ``start`` is not 3 finite numbers, ``quat`` not a unit quaternion.
+        """
+        object.__setattr__(self, "start", check_vector(self.start, 3, "circle start"))
+        quat = check_vector(self.quat, 4, "circle quat")
+        check_unit_quaternion(quat, "circle quat")
+        object.__setattr__(self, "quat", quat)
+        for name, positive, low in (("radius", True, None), ("inclination", False, None),
+                                    ("period", True, None), ("ramp", False, 0.0),
+                                    ("start_angle", False, None)):  # fmt: skip
+            value = finite_real(getattr(self, name), f"circle {name}", positive=positive, low=low)
+            object.__setattr__(self, name, value)
+        direction = real(self.direction, "circle direction")
+        if direction not in (1.0, -1.0):
+            raise ConfigError(f"circle direction = {brief(self.direction)}: expected +1 or -1")
+        object.__setattr__(self, "direction", direction)
+        e = self.excitation
+        if e is not None:
+            check_type(e, Excitation, "circle excitation")
+            if e.radius_amplitude >= self.radius:
+                raise ConfigError(
+                    f"circle excitation: radius amplitude {e.radius_amplitude:g} m is not below "
+                    f"the radius {self.radius:g} m"
+                )
         u = np.array([1.0, 0.0, 0.0])
         c, s = np.cos(self.inclination), np.sin(self.inclination)
         w = np.array([0.0, c, s])
