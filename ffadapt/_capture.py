@@ -52,3 +52,24 @@ def native_stderr() -> Iterator[Captured]:
             os.close(saved)
             tmp.seek(0)
             out.text = tmp.read().decode(errors="replace")
+
+
+#: lines of a native exception's text that say where in the library's source it was raised
+_WHERE = ("From file:", "in function:", "at line:", "Hint:")
+
+
+def native_message(error: BaseException | str) -> str:
+    """The one line of a native library's exception text that says what is wrong.
+
+    Pinocchio and coal raise with several lines — the C++ source file and function (paths of
+    the machine the wheel was built on, ``/project/src/mesh_loader/assimp.cpp``), the line,
+    the message, a hint; only the message and what follows it (assimp's reason) are kept,
+    joined on one line.
+    """
+    text = str(error)
+    lines = [s.strip() for s in text.splitlines() if s.strip()]
+    kept = [s for s in lines if not s.startswith(_WHERE)]
+    kept = [s.removeprefix("message:").strip() for s in kept]
+    if not kept:
+        return type(error).__name__ if isinstance(error, BaseException) else ""
+    return "; ".join(kept)

@@ -246,8 +246,9 @@ def test_named_cases_are_refused_naming_the_argument(call: Callable[..., Any], w
 
 
 def test_a_massless_base_is_refused_alike_on_both_backends() -> None:
-    """The two backends gave different messages; now the scenario refuses it first."""
-    with pytest.raises(ffadapt.ConfigError, match="a_true: the base is not a rigid body"):
+    """The two backends gave different messages; now the robot is refused before either: its
+    mass matrix is singular."""
+    with pytest.raises(ffadapt.URDFError, match=r"mass matrix is singular.*: base"):
         _chaser_scenario(
             ('<mass value="134.4"/>\n      <inertia ixx="17.28" ixy="0.0" ixz="0.0" iyy="19.2" '
              'iyz="0.0" izz="21.12"/>', '<mass value="0"/><inertia ixx="0" ixy="0" ixz="0" '

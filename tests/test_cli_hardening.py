@@ -304,3 +304,197 @@ def test_rows_are_counted_as_the_simulators_count_steps() -> None:
         assert simulate(sc, duration=0.0096, backend=backend).run.num_samples == 2
     with pytest.raises(ConfigError, match="records the start only"):
         simulate(sc, duration=0.005, backend="auto")
+
+
+# --------------------------------------------------------------------------- issue 21
+
+
+def _chaser(tmp_path: Path, *edits: tuple[str, str], name: str = "robot.urdf") -> Path:
+    """The shipped chaser's URDF with each ``(old, new)`` edit made everywhere."""
+    import re
+
+    from ffadapt.scenarios.paper import CHASER_URDF
+
+    text = CHASER_URDF.read_text()
+    for old, new in edits:
+        assert re.search(old, text, flags=re.S), old  # the premise: the chaser holds what is edited
+        text = re.sub(old, new, text, flags=re.S)
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+ARM = "link[1-7]|ee"
+_MASSLESS_ARM = (rf'(<link name="(?:{ARM})">\s*)<inertial>.*?</inertial>', r"\1")
+_TINY_ARM = ('<mass value="3.3"/>', '<mass value="1e-9"/>')
+_MASSLESS_BASE = (r'(<link name="base">\s*)<inertial>.*?</inertial>', r"\1")
+
+
+@pytest.mark.parametrize(
+    ("edits", "words"),
+    [
+        ((_MASSLESS_ARM,), "mass matrix is singular or ill-conditioned"),
+        ((_TINY_ARM, ('ixx="0.0056" ixy="0" ixz="0" iyy="0.0056" iyz="0" izz="0.0056"',
+                      'ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"')),
+         "links without mass on the arm: link1"),
+        ((_MASSLESS_BASE,), "links without mass on the arm: base"),
+        ((('<joint name="joint3" type="revolute">',
+           '<joint name="joint3" type="revolute"><mimic joint="joint2"/>'),),
+         "joint 'joint3' mimics joint 'joint2'"),
+        ((('<geometry><box size="0.805 0.719 0.625"/></geometry>', "<geometry></geometry>"),),
+         "link 'base' visual: <geometry> holds nothing"),
+        ((('<link name="base">', '<link name="">'),), "a <link> has no name"),
+        ((('<joint name="joint2"', '<joint name=""'),), "a <joint> has no name"),
+        ((('<child link="link2"/>', ""),), "joint 'joint2' has no <child link=...>"),
+        ((('type="fixed"', 'type="hinge"'),), "has type 'hinge', expected one of"),
+    ],
+)  # fmt: skip
+def test_urdfs_the_dynamics_cannot_use_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], edits, words: str
+) -> None:
+    """An arm entirely massless ended in 'LinAlgError: Singular matrix' (model, and the
+    Python backend's simulate); mimic joints were treated as independent; empty geometry or
+    an unnamed link gave yourdfpy's and urdfdom's internals."""
+    urdf = _chaser(tmp_path, *edits)
+    assert main(["model", str(urdf), "--target", "target"]) == 2
+    err = _one_line(capsys, "model")
+    assert words in err, err
+    assert "Traceback" not in err and "list index" not in err
+
+
+def test_mesh_errors_do_not_leak_the_librarys_source_paths(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "base.obj").write_text("v 1 2\nf 1 2 3\n")
+    box = '<geometry><box size="0.805 0.719 0.625"/></geometry>'
+    urdf = _chaser(tmp_path, (box, f'<geometry><mesh filename="{tmp_path}/base.obj"/></geometry>'))
+    assert main(["model", str(urdf), "--target", "target"]) == 2
+    err = _one_line(capsys, "model")
+    assert "OBJ-file is too small" in err and "From file" not in err and "/project/" not in err
+    run = tmp_path / "run"
+    assert main(["simulate", "--out", str(run), *SHORT]) == 0
+    assert main(["replay", str(run), "--urdf", str(urdf), "--html", str(tmp_path / "r.html")]) == 2
+    err = _one_line(capsys, "replay")
+    assert "OBJ-file is too small" in err and "From file" not in err and ".cpp" not in err
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("replay") / "run"
+    assert main(["simulate", "--out", str(out), "--adapt", "on", *SHORT]) == 0
+    return out
+
+
+def _damaged(short_run: Path, tmp_path: Path, **changes) -> Path:
+    import numpy as np
+
+    from ffadapt.analysis import load_run
+
+    arrays = load_run(short_run / "adaptive" / "trajectory.npz").to_arrays()
+    for key, change in changes.items():
+        arrays[key] = change(arrays[key])
+    path = tmp_path / "trajectory.npz"
+    np.savez(path, **arrays)
+    return path
+
+
+def _far(a):
+    a = a.copy()
+    a[:, :3] = 1e300
+    return a
+
+
+def _deep(meta):
+    import numpy as np
+
+    return np.array(str(meta)[:-1] + ', "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+
+
+@pytest.mark.parametrize(
+    ("changes", "words"),
+    [
+        ({"t": lambda t: t * 1e-300}, "too short to replay"),
+        ({"t": lambda t: (t > 0).cumsum() * 5e-324}, "too short to replay"),
+        ({"metadata": _deep}, "key 'metadata' is not valid JSON: JSON nested too deeply"),
+        ({"base_pose": _far, "ee_pose": _far, "ee_pose_des": _far}, "positions 1e+300 m"),
+    ],
+)
+def test_replays_the_viewer_cannot_show_are_one_line(
+    short_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], changes, words: str
+) -> None:
+    """A time span of 1e-300 s or a step of 5e-324 s ended in IndexError and OverflowError,
+    metadata nested 100 000 deep in RecursionError; positions of 1e300 m wrote infinity
+    into the HTML and exited 0."""
+    run = _damaged(short_run, tmp_path, **changes)
+    html = tmp_path / "r.html"
+    argv = ["replay", str(run), "--urdf", str(short_run / "robot.urdf"), "--html", str(html)]
+    assert main(argv) == 2
+    assert words in _one_line(capsys, "replay")
+    assert not html.exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "code", "words"),
+    [
+        (["--stride", str(10**30)], 0, "wrote"),  # shows the first and the last sample
+        (["--speed", "1e300"], 2, "beyond the viewer's single precision"),
+        (["--speed", "1e-300"], 2, "beyond the viewer's single precision"),
+    ],
+)
+def test_replay_options_beyond_any_run(
+    short_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], extra, code, words
+) -> None:
+    """A --stride beyond any integer was an IndexError."""
+    argv = ["replay", str(short_run), "--html", str(tmp_path / "r.html"), *extra]
+    assert main(argv) == code
+    out = capsys.readouterr()
+    assert words in (out.out if code == 0 else out.err), out
+
+
+@pytest.mark.parametrize("kind", ["/dev/null", "fifo"])
+def test_replay_of_something_that_is_not_a_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str
+) -> None:
+    path = kind
+    if kind == "fifo":
+        path = str(tmp_path / "fifo")
+        os.mkfifo(path)
+    assert main(["replay", path, "--html", str(tmp_path / "r.html")]) == 2
+    assert "not a run file or a run directory" in _one_line(capsys, "replay")
+
+
+def test_replay_of_a_run_with_a_continuous_joint(tmp_path: Path, capsys) -> None:
+    """The URDF's continuous joint was reported as a mismatch between two identical lists."""
+    from ffadapt.robot import FreeFloatingRobot
+    from ffadapt.scenarios import practical_scenario
+    from ffadapt.studies import run_comparison
+
+    urdf = _chaser(tmp_path, ('<joint name="joint1" type="revolute">',
+                              '<joint name="joint1" type="continuous">'))  # fmt: skip
+    with pytest.warns(UserWarning, match="no position limit"):
+        robot = FreeFloatingRobot.from_urdf(urdf, "ee", target_link="target")
+    run_comparison(practical_scenario(robot=robot), tmp_path / "run", adapt="on", duration=0.05)
+    argv = [
+        "replay",
+        str(tmp_path / "run"),
+        "--urdf",
+        str(urdf),
+        "--html",
+        str(tmp_path / "r.html"),
+    ]
+    assert main(argv) == 0, capsys.readouterr().err
+
+
+def test_a_run_file_small_on_disk_but_huge_once_read(tmp_path: Path, monkeypatch) -> None:
+    """Numbers are counted as the float64 they become: a 3.9 MB archive of a compressed 4 GB
+    float16 array passed the header check, then asked for 15 GiB. Here the limit is lowered
+    to 500 kB and the array is 100 000 float16 (200 kB on disk, 800 kB once read)."""
+    import numpy as np
+
+    import ffadapt.analysis.runfile as RF
+
+    monkeypatch.setattr(RF, "MAX_RUN_BYTES", 500_000)
+    path = tmp_path / "r.npz"
+    np.savez_compressed(path, t=np.zeros(100_000, np.float16))
+    with pytest.raises(RF.RunFileError, match="declares more than 500000 bytes"):
+        RF.load_run(path)

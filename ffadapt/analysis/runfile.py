@@ -29,6 +29,7 @@ import numpy as np
 from ..exceptions import OutputError, RunFileError
 from ..outputs import replacing
 from ..sim.schema import BY_NAME, GROUPS, NUM_PARAMS, SCHEMA
+from ..validation import load_json
 
 
 def resolve_params(shape: tuple[int | str, ...]) -> tuple[int | str, ...]:
@@ -253,8 +254,9 @@ def _check_headers(path: Path) -> None:
     """Refuse a file whose archive or ``.npy`` headers are unfit, before any array is read.
 
     Refused: a file that is not a zip archive, or whose members' ``.npy`` headers declare
-    Python objects or more data than the member holds or than :data:`MAX_RUN_BYTES` in all
-    (a lying header would otherwise allocate it).
+    Python objects, more data than the member holds, or more than :data:`MAX_RUN_BYTES` in
+    all once read (numbers counted as the float64 they become: a compressed member of a
+    small file may hold gigabytes of float16).
     """
     if not zipfile.is_zipfile(path):
         with open(path, "rb") as f:
@@ -287,13 +289,18 @@ def _check_headers(path: Path) -> None:
                         path, f"key {key!r} cannot be read without pickle: it holds Python objects"
                     )
                 nbytes = math.prod(shape) * dtype.itemsize
+                # what it becomes once read: every number key is converted to float64 (a
+                # 3.9 MB archive of a compressed 4 GB float16 array asked for 15 GiB)
+                loaded = math.prod(shape) * (
+                    max(dtype.itemsize, 8) if dtype.kind in "biufc" else dtype.itemsize
+                )
                 if nbytes > info.file_size - header:
                     raise RunFileError(
                         path,
                         f"key {key!r} declares shape {shape} of {dtype} ({nbytes} bytes) but "
                         f"holds {info.file_size - header} bytes",
                     )
-                total += nbytes
+                total += loaded
                 if total > MAX_RUN_BYTES:
                     raise RunFileError(
                         path, f"declares more than {MAX_RUN_BYTES} bytes of arrays; refused"
@@ -385,7 +392,10 @@ def _raiser(source: str) -> Callable[[str], RunFileError]:
 
 def _check_metadata(raw: Any, fail: Callable[[str], RunFileError]) -> dict[str, Any]:
     if isinstance(raw, Mapping):
-        meta = json.loads(_dump_json(dict(raw), fail))  # what the file will hold
+        try:
+            meta = load_json(_dump_json(dict(raw), fail))  # what the file will hold
+        except ValueError as e:
+            raise fail(f"metadata cannot be written as JSON: {e}") from e
     else:
         a = np.asarray(raw)
         if a.shape != () or a.dtype.kind != "U":
@@ -394,8 +404,8 @@ def _check_metadata(raw: Any, fail: Callable[[str], RunFileError]) -> dict[str, 
                 "expected a 0-d unicode str array holding JSON"
             )
         try:
-            meta = json.loads(str(a))
-        except json.JSONDecodeError as e:
+            meta = load_json(str(a))
+        except ValueError as e:  # not JSON, or nested too deep (it raised RecursionError)
             raise fail(f"key 'metadata' is not valid JSON: {e}") from e
     if not isinstance(meta, dict):
         raise fail(f"key 'metadata' holds a JSON {type(meta).__name__}, expected an object")
@@ -443,3 +453,5 @@ def _dump_json(meta: dict[str, Any], fail: Callable[[str], RunFileError]) -> str
         return json.dumps(meta, default=json_default, allow_nan=False)
     except (TypeError, ValueError) as e:
         raise fail(f"metadata cannot be written as JSON: {e}") from e
+    except RecursionError as e:  # nested too deep (or a dict that holds itself)
+        raise fail("metadata cannot be written as JSON: nested too deeply") from e

@@ -129,7 +129,8 @@ class AdaptiveController(Controller):
         # (φ' = -reversed(φ)); unlimited joints get weight 0
         lo, hi = -robot.limits.upper[::-1], -robot.limits.lower[::-1]
         finite = np.isfinite(lo) & np.isfinite(hi)
-        self.centering_mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+        with np.errstate(invalid="ignore"):  # -inf + inf of an unlimited joint, masked
+            self.centering_mid = np.where(finite, 0.5 * (lo + hi), 0.0)
         half = np.where(finite, 0.5 * (hi - lo), 1.0)
         self.centering_weight = np.where(finite, 1.0 / half**2, 0.0)
         self._zeros_n = np.zeros(self.n)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from collections.abc import Sequence
@@ -11,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .._capture import native_stderr
+from .._capture import native_message, native_stderr
 from ..analysis.runfile import RUN_FILE_NAME, Run, load_run
 from ..exceptions import RunFileError, URDFError
+from ..outputs import file_kind
 from ..robot import urdf as U
 
 #: the URDF a run directory holds (written by ``ffadapt simulate``)
@@ -50,12 +52,18 @@ def find_runs(
     path = Path(path)
     if not path.exists():
         raise RunFileError(path, "no such file or directory")
+    if not (path.is_file() or path.is_dir()):  # /dev/null, a FIFO, a socket
+        kind = file_kind(path.resolve()) or "special file"
+        raise RunFileError(path, f"a {kind}, not a run file or a run directory")
     if path.is_file():
         files = [path]
     elif (path / RUN_FILE_NAME).is_file():
         files = [path / RUN_FILE_NAME]
     else:
-        subs = [p for p in path.iterdir() if (p / RUN_FILE_NAME).is_file()]
+        try:
+            subs = [p for p in path.iterdir() if (p / RUN_FILE_NAME).is_file()]
+        except OSError as e:
+            raise RunFileError(path, f"cannot be read: {e.strerror or e}") from e
         rank = {name: i for i, name in enumerate(COMPARISON_ORDER)}
         subs.sort(key=lambda p: (rank.get(p.name, len(rank)), p.name))
         files = [p / RUN_FILE_NAME for p in subs]
@@ -92,30 +100,46 @@ def load_visual_model(
     Raises:
         URDFError: the URDF cannot be parsed, or its joints are not ``joint_names``.
     """
-    U.validate_structure(U.read_urdf(urdf), str(urdf))  # bounded, one tree: safe to build
+    parsed = U.read_urdf(urdf)
+    U.validate_structure(parsed, str(urdf))  # bounded, one tree: safe to build
+    with warnings.catch_warnings():  # as the simulation read it: a continuous joint has one
+        warnings.simplefilter("ignore")  # coordinate (a revolute joint without limits)
+        U.fill_missing_limits(parsed, str(urdf))
     try:
-        xml = urdf.read_text()
+        xml = U.to_xml(parsed)
         with warnings.catch_warnings(), native_stderr() as chatter:
             warnings.simplefilter("ignore")
             model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
     except (OSError, ValueError, RuntimeError) as e:
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        first = native_message(e)  # without the library's source paths
         detail = chatter.first_line().removeprefix("Error:").strip()
         raise URDFError(
             urdf, f"cannot build the Pinocchio model: {first}" + (f" ({detail})" if detail else "")
         ) from e
     names = list(model.names)[2:]  # universe, free flyer, then the joints in URDF order
-    if names != list(joint_names) or model.nq != 7 + len(names):
+    if names != list(joint_names):
         raise URDFError(
             urdf, f"joints {names} do not match the run's joint_names {list(joint_names)}"
+        )
+    if model.nq != 7 + len(names):  # a joint of several coordinates (planar, floating)
+        raise URDFError(
+            urdf, f"joints {names} have {model.nq - 7} coordinates, not one each as in the run"
         )
     return model, visual
 
 
 def auto_stride(run: Run, fps: float = DEFAULT_FPS) -> int:
-    """Stride giving about ``fps`` frames per second of run time (at least 1)."""
+    """Stride giving about ``fps`` frames per second of run time (at least 1).
+
+    At most the number of samples: a run whose samples are closer than any frame (a step
+    of 5e-324 s) is shown from its first sample to its last.
+    """
     if run.num_samples < 2:
         return 1
     dt = float(np.median(np.diff(run.t)))
-    return max(1, round(1.0 / (fps * dt)))
+    with np.errstate(all="ignore"):
+        ratio = 1.0 / (fps * dt)
+    if not (math.isfinite(ratio) and ratio < run.num_samples):
+        return max(1, run.num_samples - 1)
+    return max(1, round(ratio))

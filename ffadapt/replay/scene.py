@@ -24,7 +24,7 @@ from meshcat.animation import Animation, AnimationFrameVisualizer
 from pinocchio.visualize import MeshcatVisualizer
 
 from ..analysis.runfile import Run
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, RunFileError
 from .inputs import ReplayRun, auto_stride, load_visual_model
 
 #: free space between the runs of a comparison
@@ -193,6 +193,47 @@ def _line(points: np.ndarray, colour: int) -> mg.Line:
     return mg.Line(mg.PointsGeometry(points), _overlay(mg.LineBasicMaterial, colour))
 
 
+#: the farthest position a replay shows [m]: the viewer holds positions in single precision
+#: (1e6 m is resolved to 6 cm; 1e300 m became infinity in the page)
+MAX_REPLAY_DISTANCE = 1e6
+
+
+def _check_showable(r: ReplayRun) -> None:
+    """Refuse a run whose positions the viewer cannot hold (beyond MAX_REPLAY_DISTANCE)."""
+    for key in ("base_pose", "ee_pose", "ee_pose_des"):
+        far = float(np.max(np.abs(getattr(r.run, key)[:, :3])))
+        if not far <= MAX_REPLAY_DISTANCE:
+            raise RunFileError(
+                r.source or r.name,
+                f"key {key!r} holds positions {far:.3g} m from the origin; a replay shows "
+                f"positions up to {MAX_REPLAY_DISTANCE:g} m",
+            )
+
+
+def _distinct_times(r: ReplayRun, frames: np.ndarray) -> np.ndarray:
+    """The frames whose replay times differ in single precision (the viewer's key times).
+
+    Of frames that a float32 time cannot tell apart the first is kept (the last sample for
+    the last time). A run of several samples left with one frame — its whole duration below
+    the resolution, e.g. 1e-300 s — or with times beyond the float32 range is refused.
+    """
+    times = (r.run.t[frames] - r.run.t[0]).astype(np.float32)
+    if not np.all(np.isfinite(times)):
+        raise RunFileError(
+            r.source or r.name,
+            f"the run lasts {r.run.duration:.3g} s, beyond what the viewer's key times hold",
+        )
+    _, first = np.unique(times, return_index=True)  # times do not decrease
+    first[-1] = len(frames) - 1  # the last time shows the last sample
+    if r.run.num_samples > 1 and len(first) < 2:
+        raise RunFileError(
+            r.source or r.name,
+            f"the run lasts {r.run.duration:.3g} s, too short to replay: the viewer's key "
+            "times resolve no two of its samples",
+        )
+    return frames[first]
+
+
 # ---------------------------------------------------------------------- the scene
 class ReplayScene:
     """The meshcat scene of one or more runs: robots, desired paths, traces and camera.
@@ -207,20 +248,33 @@ class ReplayScene:
     def __init__(
         self, vis: meshcat.Visualizer, runs: Sequence[ReplayRun], stride: int | None = None
     ):
-        """Load each run's visual model, lay the runs out and draw them at their first frame."""
-        if stride is not None and stride < 1:
-            raise ConfigError(f"stride={stride} but expected an integer >= 1")
+        """Load each run's visual model, lay the runs out and draw them at their first frame.
+
+        Raises:
+            ConfigError: a stride that is not a whole number >= 1, two runs of one name.
+            RunFileError: a run that the viewer cannot show: positions beyond
+                :data:`MAX_REPLAY_DISTANCE`, or a duration shorter than the viewer's
+                single-precision key times resolve.
+        """
+        if stride is not None:
+            if isinstance(stride, (bool, np.bool_)) or not isinstance(stride, (int, np.integer)):
+                raise ConfigError(f"stride={stride!r} but expected an integer >= 1")
+            if stride < 1:
+                raise ConfigError(f"stride={stride} but expected an integer >= 1")
         if len({r.name for r in runs}) != len(runs):
             raise ConfigError(f"two runs have the same name: {[r.name for r in runs]}")
         self.vis = vis
         self.tracks: list[_Track] = []
         extra = iter(_MORE_COLOURS * (1 + len(runs) // len(_MORE_COLOURS)))
         for r in runs:
+            _check_showable(r)
             model, visual = load_visual_model(r.urdf, r.run.joint_names)
-            k = stride or auto_stride(r.run)
+            # a stride beyond the run shows its first and last samples
+            k = min(int(stride or auto_stride(r.run)), max(1, r.run.num_samples - 1))
             frames = np.arange(0, r.run.num_samples, k)
             if frames[-1] != r.run.num_samples - 1:
                 frames = np.append(frames, r.run.num_samples - 1)  # always end on the last sample
+            frames = _distinct_times(r, frames)
             colour = TRACE_COLOURS.get(r.name) or next(extra)
             track = _Track(r.name, r.run, model, visual, frames, colour)
             if np.any(r.run.clearance[frames] < 0):  # NaN (no shapes) compares False
@@ -365,8 +419,20 @@ class ReplayScene:
         the clips loop together; trace segments are drawn in advance and switched visible
         when the end-effector reaches their end.
         """
+        if isinstance(speed, (bool, np.bool_)) or not isinstance(
+            speed, (int, float, np.integer, np.floating)
+        ):
+            raise ConfigError(f"speed={speed!r} but expected a positive number")
         if not (speed > 0 and math.isfinite(speed)):
             raise ConfigError(f"speed={speed} but expected a positive number")
+        for tr in self.tracks:  # the viewer divides key times by the speed, in float32
+            with np.errstate(all="ignore"):
+                key = (tr.times / float(speed)).astype(np.float32)
+            if not (np.all(np.isfinite(key)) and (len(key) < 2 or np.all(np.diff(key) > 0))):
+                raise ConfigError(
+                    f"speed={speed:g} puts the key times of run {tr.name!r} beyond the viewer's "
+                    "single precision; choose a speed nearer 1"
+                )
         # key times are run seconds; meshcat divides them by the clip's fps
         anim = Animation(default_framerate=speed)
         end = self.duration

@@ -27,7 +27,6 @@ Units: metres throughout.
 
 from __future__ import annotations
 
-import re
 import warnings
 import weakref
 from pathlib import Path
@@ -35,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._capture import native_message
 from ..exceptions import StateError, URDFError
 from .model import FreeFloatingRobot
 
@@ -177,9 +177,7 @@ def _build_geometry(robot: FreeFloatingRobot) -> pin.GeometryModel:
 
 def _mesh_error(robot: FreeFloatingRobot, message: str) -> URDFError:
     """A one-line URDFError naming the link whose collision mesh failed to load."""
-    lines = [s.strip() for s in message.splitlines() if s.strip()]
-    what = next((s for s in lines if s.startswith("message:")), lines[0] if lines else "")
-    what = re.sub(r"^message:\s*", "", what)
+    what = native_message(message)
     meshes = [
         (link.name, c.geometry.mesh.filename)
         for link in robot.urdf.robot.links

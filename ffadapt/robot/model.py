@@ -24,11 +24,15 @@ import numpy as np
 import pinocchio as pin
 import yourdfpy
 
-from .._capture import native_stderr
+from .._capture import native_message, native_stderr
 from ..exceptions import ModelError, URDFError
 from ..validation import brief, check_unit_quaternion, check_vector
 from . import urdf as U
 from .reroot import find_path, reroot
+
+#: the largest condition number of a robot's mass matrix, scaled by its diagonal (beyond it
+#: a solve with it loses more than 12 of the 16 digits of a double)
+MAX_MASS_MATRIX_CONDITION = 1e12
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
@@ -47,7 +51,7 @@ def _pin_model(xml: str, name: str) -> pin.Model:
     except Exception as e:  # Pinocchio raises ValueError/RuntimeError on parse problems
         detail = chatter.first_line()
         detail = f" ({detail.removeprefix('Error:').strip()})" if detail else ""
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        first = native_message(e)
         raise URDFError(name, f"Pinocchio could not build the model: {first}{detail}") from e
     model.gravity = pin.Motion.Zero()  # in orbit: no gravity (the parser's default is -9.81 z)
     return model
@@ -161,10 +165,53 @@ class FreeFloatingRobot:
             velocity=np.array([lm.velocity for lm in lim], dtype=float),
             effort=np.array([lm.effort for lm in lim], dtype=float),
         )
+        self._check_mass_matrix()
         self._fid_base_b = self.base_model.getFrameId(self.base_link)
         self._fid_ee_b = self.base_model.getFrameId(ee_link)
         self._fid_base_i = self.inverted_model.getFrameId(self.base_link)
         self._fid_ee_i = self.inverted_model.getFrameId(ee_link)
+
+    def _check_mass_matrix(self) -> None:
+        """Refuse a robot whose mass matrix is singular or too ill-conditioned to solve with.
+
+        The test is the condition number of the mass matrix at the zero configuration (joints
+        clipped into their ranges), scaled by its diagonal so that it does not depend on the
+        units: at most :data:`MAX_MASS_MATRIX_CONDITION`. The shipped chaser has 3e4, arms of
+        28 joints 2e6; an arm whose links are all massless is singular (5e17: a joint moves
+        only the null space of the grasped body), one of 1e-9 kg links 1e14.
+
+        Raises:
+            URDFError: naming the massless links of the arm and the condition number.
+        """
+        m, d = self.base_model, self.base_data
+        phi = np.clip(np.zeros(self.n), self.limits.lower, self.limits.upper)
+        q = np.concatenate([np.zeros(6), [1.0], phi])
+        H = pin.crba(m, d, q)
+        H = np.triu(H) + np.triu(H, 1).T
+        diag = np.diag(H)
+        with np.errstate(all="ignore"):
+            scaled = H / np.sqrt(np.outer(diag, diag))
+            try:
+                ok = np.all(diag > 0) and np.all(np.isfinite(scaled))
+                cond = float(np.linalg.cond(scaled)) if ok else np.inf
+            except np.linalg.LinAlgError:  # an SVD that does not converge
+                cond = np.inf
+        if np.isfinite(cond) and cond <= MAX_MASS_MATRIX_CONDITION:
+            return
+        bodies = {self.base_link, *(j.child for j in self.path.movable)}  # each one a body
+        light = [
+            link.name
+            for link in self.urdf.robot.links
+            if link.name in bodies
+            and (link.inertial is None or not link.inertial.mass or link.inertial.mass < 1e-6)
+        ]
+        raise URDFError(
+            self.source,
+            f"the mass matrix is singular or ill-conditioned (condition number {cond:.3g} "
+            f"scaled by its diagonal, at most {MAX_MASS_MATRIX_CONDITION:.0e}): some motion "
+            "moves bodies of (almost) no mass"
+            + (f"; links without mass on the arm: {', '.join(light)}" if light else ""),
+        )
 
     # ------------------------------------------------------------------ construction
     @classmethod

@@ -71,9 +71,10 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
     # Parse strictly first: on a syntax error yourdfpy logs to stderr and retries with a
     # recovering parser, which fails on a misleading message or loads a truncated file.
     try:
-        ElementTree.fromstring(data)
+        root = ElementTree.fromstring(data)
     except ElementTree.ParseError as e:
         raise URDFError(name, f"malformed XML: {e}") from e
+    _check_elements(root, name)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -89,6 +90,53 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
     return urdf
 
 
+#: joint types of the URDF format
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+#: the shapes a <geometry> holds (exactly one)
+SHAPES = ("box", "cylinder", "sphere", "mesh", "capsule")
+
+
+def _check_elements(root: ElementTree.Element, name: str) -> None:
+    """Refuse, in the words of the URDF format, what yourdfpy and urdfdom fail on obscurely.
+
+    A root that is not ``<robot>``; a ``<link>`` or ``<joint>`` without a name, a joint of an
+    unknown type or without ``<parent link>`` and ``<child link>``; a ``<geometry>`` that
+    does not hold exactly one shape (an empty one raised "list index out of range").
+
+    Raises:
+        URDFError: naming the element.
+    """
+    if root.tag != "robot":
+        raise URDFError(name, f"the root element is <{root.tag}>, expected <robot>")
+    for link in root.findall("link"):
+        link_name = (link.get("name") or "").strip()
+        if not link_name:
+            raise URDFError(name, "a <link> has no name")
+        for kind in ("visual", "collision"):
+            for item in link.findall(kind):
+                for geometry in item.findall("geometry"):
+                    shapes = [c.tag for c in geometry]
+                    if len(shapes) != 1 or shapes[0] not in SHAPES:
+                        held = shapes or "nothing"
+                        raise URDFError(
+                            name, f"link {link_name!r} {kind}: <geometry> holds {held}, "
+                            f"expected one of {', '.join(SHAPES)}"
+                        )  # fmt: skip
+    for joint in root.findall("joint"):
+        joint_name = (joint.get("name") or "").strip()
+        if not joint_name:
+            raise URDFError(name, "a <joint> has no name")
+        if joint.get("type") not in JOINT_TYPES:
+            raise URDFError(
+                name, f"joint {joint_name!r} has type {joint.get('type')!r}, expected one of "
+                f"{', '.join(JOINT_TYPES)}"
+            )  # fmt: skip
+        for role in ("parent", "child"):
+            element = joint.find(role)
+            if element is None or not (element.get("link") or "").strip():
+                raise URDFError(name, f"joint {joint_name!r} has no <{role} link=...>")
+
+
 def validate_structure(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
     """Check that a URDF is one tree of bounded size with usable joints and shapes.
 
@@ -96,6 +144,7 @@ def validate_structure(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
     Pinocchio's memory grows with the cube of the number of joints).
 
     Checks: at most :data:`MAX_LINKS` links and :data:`MAX_MOVABLE_JOINTS` movable joints;
+    no movable joint that mimics another (a coupling the dynamics do not have);
     unique link and joint names; every joint's parent and child exist; no link has two
     parent joints; every link is reached from the one root (no cycle, nothing detached);
     joint origins finite; movable joints' axes finite and non-zero (normalised in place);
@@ -162,6 +211,11 @@ def validate_structure(urdf: yourdfpy.URDF, name: str = "<urdf>") -> None:
             raise URDFError(name, f"joint {j.name!r} origin is over {MAX_LENGTH:g} m away")
         if j.type not in MOVABLE_TYPES:
             continue
+        if getattr(j, "mimic", None) is not None:
+            raise URDFError(
+                name, f"joint {j.name!r} mimics joint {j.mimic.joint!r}: coupled joints are not "
+                "modelled (each movable joint is an independent, actuated coordinate)"
+            )  # fmt: skip
         if j.axis is not None:
             axis = np.asarray(j.axis, dtype=float)
             norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else float("nan")
