@@ -498,3 +498,58 @@ def test_a_run_file_small_on_disk_but_huge_once_read(tmp_path: Path, monkeypatch
     np.savez_compressed(path, t=np.zeros(100_000, np.float16))
     with pytest.raises(RF.RunFileError, match="declares more than 500000 bytes"):
         RF.load_run(path)
+
+
+@pytest.mark.parametrize(
+    ("toml", "words"),
+    [
+        ("[sweep]\nduration = 1" + "0" * 400 + "\n", "sweep.duration = 1000"),
+        ('[target]\nmass = { dist = "uniform", low = 1, high = 1' + "0" * 400 + " }\n",
+         "target.mass.high = 1000"),
+        ("[target]\nmass = " + "[" * 100_000 + "]" * 100_000 + "\n", "nested too deeply"),
+    ],
+)  # fmt: skip
+def test_sweep_configurations_beyond_the_parsers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], toml: str, words: str
+) -> None:
+    """A 400-digit integer was an OverflowError; arrays nested 100 000 deep a RecursionError."""
+    config = tmp_path / "c.toml"
+    config.write_text(toml)
+    argv = _sweep(tmp_path / "s", "--config", str(config))
+    if "duration" in toml:
+        argv.remove("--duration")
+        argv.remove("0.02")
+    assert main(argv) == 2
+    assert words in _one_line(capsys, "sweep")
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_sweep_past_a_file_size_limit_is_one_line(tmp_path: Path) -> None:
+    import resource
+
+    out = tmp_path / "s"
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))  # parts, not the plots
+
+    argv = [sys.executable, "-m", "ffadapt.cli", *_sweep(out, "--n", "2")]
+    proc = subprocess.run(argv, capture_output=True, text=True,
+                          timeout=300, preexec_fn=limit)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "File too large" in lines[0], proc.stderr
+    assert "all 2 draws are kept" in lines[0]
+    assert len(list((out / "parts").glob("draw_*.json"))) == 2
+
+
+@pytest.mark.parametrize("out", ["/proc/ffadapt-sweep", "/sys/ffadapt-sweep"])
+def test_a_sweep_where_nothing_can_be_written(capsys, out: str) -> None:
+    assert main(_sweep(Path(out))) == 2
+    assert "cannot be written" in _one_line(capsys, "sweep")
+
+
+def test_bench_repeat_beyond_any_sensible_count(capsys: pytest.CaptureFixture[str]) -> None:
+    """--repeat 10**12 ran for ever."""
+    for repeat in ("1001", str(10**12), str(10**40)):
+        assert main(["bench", "--quick", "--repeat", repeat]) == 2
+        assert "at most 1000" in _one_line(capsys, "bench")

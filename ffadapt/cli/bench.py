@@ -61,10 +61,13 @@ def run(args: argparse.Namespace) -> int:
     Progress goes to stderr. A bad ``--repeat`` or a ``--json`` path that is someone else's
     file is refused before anything is measured.
     """
-    from ..studies.bench import Settings, format_table, run_benchmark
+    from ..studies.bench import MAX_REPEAT, Settings, format_table, run_benchmark
 
-    if args.repeat is not None and args.repeat < 1:
-        raise ConfigError(f"--repeat must be a positive number of samples, got {args.repeat}")
+    if args.repeat is not None and not 1 <= args.repeat <= MAX_REPEAT:
+        raise ConfigError(
+            f"--repeat must be a positive number of samples, at most {MAX_REPEAT}, "
+            f"got {args.repeat}"
+        )
     if args.json is not None:  # before the measurements: someone's file is not replaced
         check_output_file(args.json, force=args.force, what="--json file")
     if args.quick:

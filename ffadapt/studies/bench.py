@@ -70,6 +70,8 @@ PYTHON_TARGETS = (
 )
 BACKENDS = ("compiled", "python")
 ARM_SIZES = (7, 14, 28)
+#: the most samples per timed item (30 by default: a thousand take minutes per item)
+MAX_REPEAT = 1000
 SCHEMA_VERSION = 1
 
 
@@ -90,6 +92,27 @@ class Settings:
     sim_duration: float = 2.0
     sim_repeat: int = 3
     arms: tuple[int, ...] = ARM_SIZES
+
+    def __post_init__(self) -> None:
+        """Refuse settings that would measure nothing or never end.
+
+        Raises:
+            ConfigError: naming the setting (at most :data:`MAX_REPEAT` samples, a sample
+                of at most 1 s, runs of at most 100 s, arms of 1 to 100 joints).
+        """
+        from ..exceptions import ConfigError
+        from ..validation import finite_real, whole
+
+        self.repeat = whole(self.repeat, "--repeat", low=1, high=MAX_REPEAT)
+        self.sim_repeat = whole(self.sim_repeat, "sim_repeat", low=1, high=MAX_REPEAT)
+        for name, high in (("sample_time", 1.0), ("sim_duration", 100.0)):
+            value = finite_real(getattr(self, name), name, positive=True)
+            if value > high:
+                raise ConfigError(f"{name} = {value:g} s: at most {high:g} s")
+            setattr(self, name, value)
+        if not isinstance(self.arms, (tuple, list)) or not self.arms:
+            raise ConfigError(f"arms = {self.arms!r}: expected joint counts")
+        self.arms = tuple(whole(n, "arms", low=1, high=100) for n in self.arms)
 
     @classmethod
     def quick(cls, repeat: int | None = None) -> Settings:

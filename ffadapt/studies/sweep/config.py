@@ -24,6 +24,7 @@ import numpy as np
 
 from ..._paths import package_file
 from ...exceptions import ConfigError
+from ...validation import brief
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -247,9 +248,15 @@ def _finite_number(value: object, key: str) -> float:
 
     Booleans are not numbers here.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key} = {brief(value)}, expected a finite number")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer of 400 digits
+        raise ConfigError(f"{key} = {brief(value, 30)}, expected a finite number") from None
+    if not math.isfinite(number):
         raise ConfigError(f"{key} = {value!r}, expected a finite number")
-    return float(value)
+    return number
 
 
 def _check_keys(table: Mapping[str, object], allowed: Sequence[str], where: str) -> None:
@@ -282,6 +289,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: no such configuration file") from e
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"{path}: cannot read TOML: {e}") from e
+    except RecursionError as e:  # arrays or tables nested beyond the parser's stack
+        raise ConfigError(f"{path}: cannot read TOML: nested too deeply") from e
 
 
 def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> SweepConfig:
@@ -420,6 +429,10 @@ def load_config(
     if duration is not None:
         if isinstance(duration, bool) or not isinstance(duration, (int, float)):
             raise ConfigError(f"--duration {duration!r}: expected a number of seconds")
+        try:
+            duration = float(duration)
+        except OverflowError:  # an integer of 400 digits from Python
+            duration = math.inf
         if not (math.isfinite(duration) and duration > 0):
             raise ConfigError(f"--duration {duration!r}: must be a positive number of seconds")
         data["sweep"]["duration"] = float(duration)

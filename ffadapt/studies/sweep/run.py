@@ -137,8 +137,14 @@ def run_sweep(
                     )
                 rows += part
             table = rows_to_table(rows, config)
-            _write_outputs(table, d, csv)
-            paths = plot_sweep(table, d.path, config.success_threshold) if plots else []
+            try:
+                _write_outputs(table, d, csv)
+                paths = plot_sweep(table, d.path, config.success_threshold) if plots else []
+            except OutputError as e:
+                raise OutputError(
+                    e.path, f"{e}; all {n} draws are kept in {d.parts}, and the same command "
+                    "writes the table and plots once there is room"
+                ) from e  # fmt: skip
         signals = interrupts.take()
         if signals:
             raise Interrupted(
