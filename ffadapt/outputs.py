@@ -20,11 +20,13 @@ The rules every command follows (``docs/promises.md`` lists the tests that hold 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import secrets
 import stat
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import Any, TypeVar, cast
 
 from .exceptions import ConfigError, OutputError
 
@@ -78,10 +80,38 @@ def write_error(path: str | os.PathLike[str], e: OSError) -> OutputError:
 def _same(a: Path, b: Path) -> bool:
     try:
         return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
-    except OSError:
+    except (OSError, RuntimeError):  # RuntimeError: a loop of symbolic links
         return False
 
 
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _path_errors(what: str) -> Callable[[_F], _F]:
+    """Turn an OSError from looking at a path into a one-line :class:`OutputError`.
+
+    A name too long, a loop of links, a folder that cannot be searched: ``Path.exists`` and
+    ``Path.is_dir`` raise these (a decorator of the checks below).
+    """
+
+    def wrap(fn: _F) -> _F:
+        @functools.wraps(fn)
+        def checked(path: Any, *args: Any, **kwargs: Any) -> Any:
+            try:
+                return fn(path, *args, **kwargs)
+            except OSError as e:
+                name = kwargs.get("what", what)
+                raise OutputError(path, f"{name} {path}: {e.strerror or e}") from e
+            except RuntimeError as e:  # Path.resolve on a loop of symbolic links (3.10-3.12)
+                name = kwargs.get("what", what)
+                raise OutputError(path, f"{name} {path}: a loop of symbolic links") from e
+
+        return cast(_F, checked)
+
+    return wrap
+
+
+@_path_errors("output file")
 def check_output_file(
     path: str | os.PathLike[str],
     *,
@@ -119,6 +149,7 @@ def check_output_file(
     return p
 
 
+@_path_errors("output directory")
 def check_output_dir(
     path: str | os.PathLike[str],
     *,
@@ -236,6 +267,7 @@ def check_writable(path: str | os.PathLike[str], what: str = "output directory")
             probe.unlink(missing_ok=True)
 
 
+@_path_errors("output directory")
 def check_layout(folder: Path, *, files: Iterable[str] = (), dirs: Iterable[str] = ()) -> None:
     """Refuse, before anything is written, names in ``folder`` that hold the wrong kind.
 

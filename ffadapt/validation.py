@@ -52,6 +52,28 @@ def check_vector(x: object, size: int, name: str) -> np.ndarray:
     return a
 
 
+def input_problem(path: str | os.PathLike[str], directory: bool = False) -> str | None:
+    """Why ``path`` cannot be read as an input file (a directory too if ``directory``).
+
+    None when it is a regular file (through symbolic links), or a directory where allowed;
+    else ``"no such file"``, ``"not a regular file (a FIFO)"``, or ``"cannot be read: ..."``
+    for what the system refuses to look at (a name too long, a loop of links). A FIFO or a
+    device is never opened: reading one blocks or never ends.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "no such file" + (" or directory" if directory else "")
+    except (OSError, ValueError) as e:  # ValueError: a NUL byte in the name
+        return f"cannot be read: {getattr(e, 'strerror', None) or e}"
+    if stat.S_ISREG(mode) or (directory and stat.S_ISDIR(mode)):
+        return None
+    kind = "a directory" if stat.S_ISDIR(mode) else (
+        "a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
+    )  # fmt: skip
+    return f"not a regular file ({kind})"
+
+
 def read_regular_file(path: str | os.PathLike[str], max_bytes: int) -> bytes | None:
     """The bytes of the regular file ``path``, or None.
 

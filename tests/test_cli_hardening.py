@@ -553,3 +553,38 @@ def test_bench_repeat_beyond_any_sensible_count(capsys: pytest.CaptureFixture[st
     for repeat in ("1001", str(10**12), str(10**40)):
         assert main(["bench", "--quick", "--repeat", repeat]) == 2
         assert "at most 1000" in _one_line(capsys, "bench")
+
+
+@pytest.mark.parametrize("kind", ["too long", "loop"])
+def test_paths_the_system_refuses_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str
+) -> None:
+    """A name longer than the file system takes (ENAMETOOLONG) or a loop of symbolic links:
+    Path.exists raised OSError through every command and loader."""
+    import ffadapt
+    from ffadapt.exceptions import FFAdaptError
+    from ffadapt.replay import find_runs
+
+    if kind == "too long":
+        bad = tmp_path / ("x" * 300)
+    else:
+        (tmp_path / "a").symlink_to(tmp_path / "b")
+        (tmp_path / "b").symlink_to(tmp_path / "a")
+        bad = tmp_path / "a" / "x"
+    for argv, command in (
+        (["simulate", "--out", str(bad), *SHORT], "simulate"),
+        (["replay", str(bad)], "replay"),
+        (["model", str(bad)], "model"),
+        (["bench", "--quick", "--json", str(bad / "b.json")], "bench"),
+        (_sweep(bad), "sweep"),
+        (["sweep", "--config", str(bad), "--out", str(tmp_path / "s")], "sweep"),
+    ):
+        assert main(argv) == 2, argv
+        _one_line(capsys, command)
+    for load in (
+        ffadapt.load_run,
+        find_runs,
+        lambda p: ffadapt.FreeFloatingRobot.from_urdf(p, "ee"),
+    ):
+        with pytest.raises(FFAdaptError):
+            load(bad)

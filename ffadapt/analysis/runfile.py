@@ -29,7 +29,7 @@ import numpy as np
 from ..exceptions import OutputError, RunFileError
 from ..outputs import replacing
 from ..sim.schema import BY_NAME, GROUPS, NUM_PARAMS, SCHEMA
-from ..validation import load_json
+from ..validation import input_problem, load_json
 
 
 def resolve_params(shape: tuple[int | str, ...]) -> tuple[int | str, ...]:
@@ -229,8 +229,9 @@ def load_run(path: str | os.PathLike[str]) -> Run:
     if not isinstance(path, (str, os.PathLike)):
         raise RunFileError("<run>", f"expected a path, got {type(path).__name__}")
     path = Path(path)
-    if not path.is_file():
-        raise RunFileError(path, "no such file" if not path.exists() else "not a file")
+    problem = input_problem(path)
+    if problem is not None:  # missing, a directory, a FIFO or device (never opened)
+        raise RunFileError(path, problem.replace("not a regular file", "not a file"))
     _check_headers(path)
     try:
         npz = np.load(path, allow_pickle=False)

@@ -131,6 +131,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FFAdaptError as e:
         print(f"ffadapt {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a path the system refuses (too long, a loop of links, no access)
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"ffadapt {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"ffadapt {args.command}: interrupted", file=sys.stderr)
         return _exit_code()

@@ -15,8 +15,8 @@ import pinocchio as pin
 from .._capture import native_message, native_stderr
 from ..analysis.runfile import RUN_FILE_NAME, Run, load_run
 from ..exceptions import RunFileError, URDFError
-from ..outputs import file_kind
 from ..robot import urdf as U
+from ..validation import input_problem
 
 #: the URDF a run directory holds (written by ``ffadapt simulate``)
 URDF_FILE_NAME = "robot.urdf"
@@ -50,11 +50,12 @@ def find_runs(
         URDFError: no URDF found.
     """
     path = Path(path)
-    if not path.exists():
-        raise RunFileError(path, "no such file or directory")
-    if not (path.is_file() or path.is_dir()):  # /dev/null, a FIFO, a socket
-        kind = file_kind(path.resolve()) or "special file"
-        raise RunFileError(path, f"a {kind}, not a run file or a run directory")
+    problem = input_problem(path, directory=True)
+    if problem is not None:  # missing, /dev/null, a FIFO, a name the system refuses
+        if problem.startswith("not a regular file"):
+            problem = f"{problem.removeprefix('not a regular file (').rstrip(')')}, not a run file "
+            problem += "or a run directory"
+        raise RunFileError(path, problem)
     if path.is_file():
         files = [path]
     elif (path / RUN_FILE_NAME).is_file():
@@ -81,8 +82,9 @@ def find_runs(
 def _find_urdf(run_file: Path, urdf: str | os.PathLike[str] | None) -> Path:
     if urdf is not None:
         p = Path(urdf)
-        if not p.is_file():
-            raise URDFError(p, "no such file")
+        problem = input_problem(p)
+        if problem is not None:
+            raise URDFError(p, problem)
         return p
     for folder in (run_file.parent, run_file.parent.parent):
         if (folder / URDF_FILE_NAME).is_file():

@@ -22,7 +22,7 @@ import yourdfpy
 from yourdfpy import urdf as ud
 
 from ..exceptions import URDFError
-from ..validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS
+from ..validation import MAX_INERTIA, MAX_LENGTH, MAX_MASS, input_problem
 
 #: joint types that carry one coordinate
 MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
@@ -53,8 +53,9 @@ def read_urdf(source: str | Path, *, is_string: bool = False) -> yourdfpy.URDF:
     name = "<string>" if is_string else str(source)
     if not is_string:
         path = Path(source)
-        if not path.is_file():
-            raise URDFError(name, "file not found" if not path.exists() else "not a file")
+        problem = input_problem(path)
+        if problem is not None:  # missing, a directory, a FIFO or device (never opened)
+            raise URDFError(name, "file not found" if problem == "no such file" else problem)
         size = path.stat().st_size
         if size > MAX_URDF_BYTES:
             raise URDFError(name, f"{size} bytes; URDFs of more than {MAX_URDF_BYTES} are refused")

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..._paths import package_file
 from ...exceptions import ConfigError
-from ...validation import brief
+from ...validation import brief, input_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -280,8 +280,9 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    if path.exists() and not path.is_file():  # a directory, or a FIFO that would block
-        raise ConfigError(f"{path}: not a regular file")
+    problem = input_problem(path)
+    if problem is not None and problem != "no such file":  # a FIFO would block, and so on
+        raise ConfigError(f"{path}: {problem}")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
