@@ -234,6 +234,8 @@ def _chaser_scenario(edit: tuple[str, str] | None = None, target: str | None = "
         (lambda sc: AccelerationBasedController(sc.robot, sc.gains, sc.a_nominal,
                                                 control_period="1e-3"), "control_period"),
         (lambda sc: _chaser_scenario(target=None), "has no target link"),
+        (lambda sc: sc.replace(base_pose0=np.r_[1e300, 0.0, 0.0, sc.base_pose0[3:]]),
+         "from the world origin"),
     ],
 )  # fmt: skip
 def test_named_cases_are_refused_naming_the_argument(call: Callable[..., Any], words: str) -> None:

@@ -35,6 +35,9 @@ from ..sim.settings import MAX_STEPS, RunSettings
 from ..sim.trajectory import InclinedCircle
 from ..validation import brief, check_type, check_vector, finite_real, real, whole
 
+#: the farthest start of the base from the world origin [m]
+MAX_START_DISTANCE = 1e6
+
 #: the runs a comparison may hold: the paper's adaptive controller, the acceleration-based
 #: rival (:mod:`ffadapt.control.acceleration_based`) and the non-adaptive baseline
 RUN_LABELS = ("adaptive", "acceleration_based", "non_adaptive")
@@ -131,6 +134,12 @@ class Scenario:
                 self, field_name, check_vector(getattr(self, field_name), size, field_name)
             )
         check_physical(self.a_true, "a_true")  # the plant: negative or 1e200 kg ran to the end
+        if np.max(np.abs(self.base_pose0[:3])) > MAX_START_DISTANCE:
+            raise ConfigError(
+                f"base_pose0: the base starts {np.max(np.abs(self.base_pose0[:3])):.3g} m from "
+                f"the world origin; at most {MAX_START_DISTANCE:g} m (beyond, a double no "
+                "longer holds the micrometres of the tracking errors)"
+            )
         q = self.base_pose0[3:]
         if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
             raise ConfigError(f"base_pose0: quaternion (x y z w) has norm {np.linalg.norm(q):.6g}")
