@@ -87,6 +87,16 @@ def _cases(e: dict[str, Any]) -> dict[str, tuple[Callable[..., Any], list[Any]]]
             lambda r, pm, c, tr, settings: ffadapt.Simulator(r, pm, c, tr, settings),
             [robot, sc.plant_model(), e["ctrl"], sc.trajectory(), sc.run_settings()],
         ),
+        "Simulator.run": (
+            lambda q0, v0, prog: ffadapt.Simulator(
+                robot,
+                sc.plant_model(),
+                e["ctrl"],
+                sc.trajectory(),
+                ffadapt.sim.RunSettings(dt=1e-3, duration=0.01),
+            ).run(q0, v0, progress=prog),
+            [e["q"], e["v"], False],
+        ),
         "simulate progress": (
             lambda prog, limits: ffadapt.simulate(
                 sc, duration=0.01, progress=prog, check_limits=limits, backend="python"

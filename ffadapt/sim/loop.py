@@ -35,7 +35,16 @@ from ..control.controller import Controller, ControlOutput
 from ..control.signals import Measurement, Reference
 from ..exceptions import ConfigError, SimulationDiverged, SingularityError
 from ..robot.model import FreeFloatingRobot
-from ..validation import all_finite, brief, check_type, real_array, whole
+from ..validation import (
+    all_finite,
+    brief,
+    check_flag,
+    check_type,
+    check_unit_quaternion,
+    check_vector,
+    real_array,
+    whole,
+)
 from .actuators import ActuatorModel, Actuators
 from .recording import Recorder, SimulationResult, lyapunov_functions, world_aligned, world_momentum
 from .sensors import SensorModel, SensorNoise
@@ -564,6 +573,11 @@ class Simulator:
         6x13 least-squares solve with two right-hand sides take 16 ms instead of 7 us, and
         every array on this path is tiny.
         """
+        q0 = check_vector(q0, self.plant.nq, "q0")
+        check_unit_quaternion(q0[3:7], "q0")
+        v0 = check_vector(v0, self.plant.nv, "v0")
+        check_flag(progress, "progress")
+        check_flag(raise_on_divergence, "raise_on_divergence")
         with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
             return self._run(q0, v0, progress=progress, raise_on_divergence=raise_on_divergence)
 
