@@ -230,6 +230,13 @@ def real_array(x: object) -> np.ndarray | None:
     return np.array(a, dtype=float)
 
 
+def check_path(x: object, name: str) -> str | os.PathLike[str]:
+    """``x`` if it is a path (a non-empty ``str`` or an ``os.PathLike``), else ConfigError."""
+    if not isinstance(x, (str, os.PathLike)) or str(x) == "":
+        raise ConfigError(f"{name}: expected a path, got {type(x).__name__} {brief(x)}")
+    return x
+
+
 def check_flag(x: object, name: str) -> bool:
     """``x`` as a bool (True, False or a numpy bool), else :class:`ConfigError` naming ``name``.
 

@@ -266,3 +266,50 @@ def test_a_massless_base_is_refused_alike_on_both_backends() -> None:
              'iyz="0.0" izz="21.12"/>', '<mass value="0"/><inertia ixx="0" ixy="0" ixz="0" '
              'iyy="0" iyz="0" izz="0"/>')
         )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("call", "words"),
+    [
+        (lambda S, sc, run, tmp: S.run_sweep("x", 1, tmp / "s"), "config: expected SweepConfig"),
+        (lambda S, sc, run, tmp: S.run_sweep(S.load_config(), 1, None), "--out: expected a path"),
+        (lambda S, sc, run, tmp: S.run_sweep(S.load_config(), 1, tmp / "s", workers="2"),
+         "--workers '2'"),
+        (lambda S, sc, run, tmp: S.run_sweep(S.load_config(), 1, tmp / "s", evaluate=5),
+         "evaluate: expected a function"),
+        (lambda S, sc, run, tmp: S.run_sweep(S.load_config(), 1, tmp / "s", progress="no"),
+         "progress: expected True or False"),
+        (lambda S, sc, run, tmp: S.load_config(5), "--config: expected a path"),
+        (lambda S, sc, run, tmp: ffadapt.studies.run_comparison("x", tmp / "o"),
+         "scenario: expected Scenario"),
+        (lambda S, sc, run, tmp: ffadapt.studies.run_comparison(sc, None), "out: expected a path"),
+        (lambda S, sc, run, tmp: ffadapt.studies.run_comparison(sc, tmp / "o", extra_metadata=[1]),
+         "extra_metadata"),
+        (lambda S, sc, run, tmp: ffadapt.analysis.write_figures({"a": run}, tmp, fmt="bmp"),
+         "figure format"),
+        (lambda S, sc, run, tmp: ffadapt.analysis.write_figures([run], tmp), "runs: expected"),
+        (lambda S, sc, run, tmp: ffadapt.analysis.write_figures({"a": run}, tmp, dpi=10**9),
+         "dpi"),
+        (lambda S, sc, run, tmp: ffadapt.analysis.write_figures({"a": 5}, tmp), "runs['a']"),
+        (lambda S, sc, run, tmp: ffadapt.analysis.summarize({}), "lack the key(s)"),
+        (lambda S, sc, run, tmp: ffadapt.Clearance("x"), "robot: expected FreeFloatingRobot"),
+        (lambda S, sc, run, tmp: ffadapt.replay.find_runs(5), "run: expected a path"),
+        (lambda S, sc, run, tmp: ffadapt.replay.write_html("x", tmp / "r.html"), "runs:"),
+    ],
+)  # fmt: skip
+def test_entry_points_of_the_subpackages_check_their_arguments(
+    tmp_path, call: Callable[..., Any], words: str
+) -> None:
+    """The public functions of ffadapt.studies, .analysis and .replay, and Clearance: they
+    raised AttributeError, TypeError or matplotlib's ValueError."""
+    import ffadapt.analysis
+    import ffadapt.replay
+    import ffadapt.studies
+    from ffadapt.studies import sweep as S
+
+    sc = ffadapt.get_scenario("practical")
+    run = ffadapt.simulate(sc, duration=0.02).run
+    with pytest.raises(FFAdaptError) as err:
+        call(S, sc, run, tmp_path)
+    assert words in str(err.value) and "\n" not in str(err.value), str(err.value)
+    assert not (tmp_path / "s").exists() and not (tmp_path / "o").exists()

@@ -7,6 +7,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..dynamics.parameters import dynamic_to_physical
+from ..exceptions import ConfigError
+from ..validation import brief, finite_real
 from .excitation import weighted_parameter_error
 
 
@@ -30,6 +32,10 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
 
+#: the run-file keys :func:`summarize` reads
+_NEEDED = ("t", "ee_pose", "ee_pose_des", "a_hat", "a_true", "dphi", "momentum", "lyapunov")
+
+
 def summarize(arrays: Mapping[str, np.ndarray], last: float = 1.0) -> dict[str, float]:
     """Errors of one run.
 
@@ -43,7 +49,19 @@ def summarize(arrays: Mapping[str, np.ndarray], last: float = 1.0) -> dict[str, 
     centre) [kg, kg m^2]; ``final_parameter_error`` (|a_hat - a| / |a|); ``max_joint_rate``
     [rad/s]; ``max_momentum`` (norm of the world momentum, linear and angular) and
     ``duration`` [s]. NaN where undefined.
+
+    Raises:
+        ConfigError: ``arrays`` is not a run (:class:`~ffadapt.analysis.Run`) or a mapping
+            holding the keys these figures need.
     """
+    if hasattr(arrays, "to_arrays"):  # a Run
+        arrays = arrays.to_arrays()
+    if not isinstance(arrays, Mapping):
+        raise ConfigError(f"summarize: expected a run or its arrays, got {brief(arrays)}")
+    missing = [k for k in _NEEDED if k not in arrays]
+    if missing:
+        raise ConfigError(f"summarize: the arrays lack the key(s) {missing}")
+    last = finite_real(last, "last", positive=True)
     t = arrays["t"]
     out: dict[str, float] = {"duration": float(t[-1] - t[0]) if t.size else float("nan")}
     e_p = position_error(arrays)

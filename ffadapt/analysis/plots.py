@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
 
+from ..exceptions import ConfigError
 from ..outputs import write_atomic
+from ..validation import brief, check_path, whole
 from .metrics import orientation_error_angle, position_error
 
 #: colours and styles as in the paper's figures: desired red, non-adaptive green, adaptive blue
@@ -119,6 +121,9 @@ def fig6_parameters(runs: Mapping[str, Any]) -> Figure:
     return fig
 
 
+#: the formats :func:`write_figures` writes
+FORMATS = ("png", "pdf", "svg")
+
 FIGURES = {
     "fig4_trajectory": fig4_trajectory,
     "fig5_error": fig5_error,
@@ -140,6 +145,15 @@ def write_figures(
     every run stopped before its second row) there is nothing to draw: nothing is written.
     """
     out: list[Path] = []
+    if not isinstance(runs, Mapping):
+        raise ConfigError(f"runs: expected a mapping of runs by label, got {brief(runs)}")
+    if not isinstance(fmt, str) or fmt not in FORMATS:
+        raise ConfigError(f"figure format must be one of {', '.join(FORMATS)}, got {brief(fmt)}")
+    dpi = whole(dpi, "dpi", low=10, high=2400)
+    for label, run in runs.items():
+        if not (hasattr(run, "to_arrays") or isinstance(run, Mapping)):
+            raise ConfigError(f"runs[{label!r}]: expected a Run or its arrays, got {brief(run)}")
+    check_path(out_dir, "out_dir")
     if not runs:
         return out
     for name, make in FIGURES.items():

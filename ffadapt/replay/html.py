@@ -8,7 +8,9 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..exceptions import ConfigError
 from ..outputs import check_output_file, write_atomic
+from ..validation import brief, check_flag, check_type, real
 from .inputs import ReplayRun
 from .scene import DESIRED_COLOUR, OVERLAP_COLOUR, ReplayScene
 from .server import MeshcatServer
@@ -60,6 +62,14 @@ def write_html(
             the inputs, or cannot be written.
         URDFError: a run's URDF does not match it.
     """
+    if isinstance(runs, (str, bytes)) or not all(isinstance(r, ReplayRun) for r in runs):
+        raise ConfigError(f"runs: expected ReplayRuns (find_runs), got {brief(runs)}")
+    if not runs:
+        raise ConfigError("runs: no run to replay")
+    check_type(title, str, "title")
+    check_flag(loop, "loop")
+    check_flag(force, "force")
+    speed = real(speed, "speed")  # a plain float: the page's data holds no numpy scalars
     inputs = [r.urdf for r in runs] + [r.source for r in runs if r.source is not None]
     path = check_output_file(path, inputs=inputs, force=force, what="HTML file")
     with MeshcatServer(port=0) as server:  # no browser connects: any port will do

@@ -16,7 +16,7 @@ from .._capture import native_message, native_stderr
 from ..analysis.runfile import RUN_FILE_NAME, Run, load_run
 from ..exceptions import RunFileError, URDFError
 from ..robot import urdf as U
-from ..validation import input_problem
+from ..validation import check_path, input_problem
 
 #: the URDF a run directory holds (written by ``ffadapt simulate``)
 URDF_FILE_NAME = "robot.urdf"
@@ -49,7 +49,9 @@ def find_runs(
         RunFileError: ``path`` does not exist, holds no run, or a run file is invalid.
         URDFError: no URDF found.
     """
-    path = Path(path)
+    path = Path(check_path(path, "run"))
+    if urdf is not None:
+        check_path(urdf, "urdf")
     problem = input_problem(path, directory=True)
     if problem is not None:  # missing, /dev/null, a FIFO, a name the system refuses
         if problem.startswith("not a regular file"):

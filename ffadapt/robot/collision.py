@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from .._capture import native_message
 from ..exceptions import StateError, URDFError
+from ..validation import check_type
 from .model import FreeFloatingRobot
 
 #: a pair of link names (the URDF links whose shapes are closest)
@@ -63,6 +64,7 @@ class Clearance:
 
     def __init__(self, robot: FreeFloatingRobot) -> None:
         """Load the shapes, add a pair for every two non-neighbouring bodies, allocate Data."""
+        check_type(robot, FreeFloatingRobot, "robot")
         self.robot = robot
         model = robot.base_model
         self.geometry_model = _build_geometry(robot)

@@ -31,7 +31,7 @@ from ..outputs import (
 from ..scenarios.run import plan_run
 from ..scenarios.scenario import RUN_LABELS, Scenario
 from ..sim.recording import SimulationResult
-from ..validation import brief, check_flag, finite_or_null
+from ..validation import brief, check_flag, check_path, check_type, finite_or_null
 
 #: the settings a comparison passes to each run (:func:`ffadapt.scenarios.plan_run`)
 RUN_OPTIONS = ("duration", "dt", "mode", "control_rate", "record_dt", "check_limits", "backend")
@@ -118,10 +118,15 @@ def run_comparison(
         Interrupted: SIGINT or SIGTERM came; the message lists what was kept.
         SimulationDiverged: a run stopped early (after everything was written).
     """
-    if adapt not in ("both", "on", "off"):
+    check_type(scenario, Scenario, "scenario")
+    check_path(out, "out")
+    if not isinstance(adapt, str) or adapt not in ("both", "on", "off"):
         raise ConfigError(f"adapt must be both, on or off, got {adapt!r}")
-    user_metadata = dict(settings.pop("extra_metadata", None) or {})
-    if fmt not in FORMATS:
+    extra = settings.pop("extra_metadata", None)
+    if extra is not None and not isinstance(extra, dict):
+        raise ConfigError(f"extra_metadata: expected a dict or None, got {brief(extra)}")
+    user_metadata = dict(extra or {})
+    if not isinstance(fmt, str) or fmt not in FORMATS:
         raise ConfigError(f"figure format must be png, pdf or svg, got {fmt!r}")
     check_flag(force, "force")
     check_flag(progress, "progress")

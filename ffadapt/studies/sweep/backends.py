@@ -14,6 +14,8 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
+import numpy as np
+
 from ...exceptions import ConfigError
 
 #: how long to wait for a Dask scheduler before giving up [s]
@@ -218,8 +220,14 @@ class DaskBackend(Backend):
 
 def check_scheduler(scheduler: str | None, workers: int | None) -> None:
     """Validate the ``--scheduler`` and ``--workers`` values (without connecting)."""
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise ConfigError(f"--workers {workers}: need at least 1")
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
+    ):
+        raise ConfigError(f"--workers {workers!r}: need at least 1")
+    if workers is not None and workers > 4096:
+        raise ConfigError(f"--workers {workers}: at most 4096 processes")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ConfigError(f"--scheduler {scheduler!r}: expected 'local' or a Dask address")
     if scheduler is None or scheduler == "local":
         return
     if "://" not in scheduler:

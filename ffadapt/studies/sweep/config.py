@@ -24,7 +24,7 @@ import numpy as np
 
 from ..._paths import package_file
 from ...exceptions import ConfigError
-from ...validation import brief, input_problem
+from ...validation import brief, check_path, input_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -415,6 +415,7 @@ def load_config(
     data = _read_toml(DEFAULT_CONFIG_PATH)
     source = str(DEFAULT_CONFIG_PATH)
     if path is not None:
+        check_path(path, "--config")
         user = _read_toml(Path(path))
         source = str(path)
         bad = [k for k, v in user.items() if k in data and not isinstance(v, Mapping)]
@@ -424,11 +425,17 @@ def load_config(
     # the overrides come from the command line: checked here, so that an error names them
     # and not the configuration file
     if seed is not None:
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        if (
+            isinstance(seed, (bool, np.bool_))
+            or not isinstance(seed, (int, np.integer))
+            or seed < 0
+        ):
             raise ConfigError(f"--seed {seed!r}: expected an integer >= 0")
-        data["sweep"]["seed"] = seed
+        data["sweep"]["seed"] = int(seed)
     if duration is not None:
-        if isinstance(duration, bool) or not isinstance(duration, (int, float)):
+        if isinstance(duration, (bool, np.bool_)) or not isinstance(
+            duration, (int, float, np.integer, np.floating)
+        ):
             raise ConfigError(f"--duration {duration!r}: expected a number of seconds")
         try:
             duration = float(duration)

@@ -9,10 +9,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ... import interrupts
 from ...exceptions import ConfigError, FFAdaptError, Interrupted, OutputError
 from ...outputs import lock_directory
-from ...validation import check_flag, whole
+from ...validation import brief, check_flag, check_path, check_type, finite_real, whole
 from .backends import Backend, WorkerLost, check_scheduler, make_backend
 from .config import SweepConfig
 from .draws import Draw, make_draw
@@ -91,10 +93,19 @@ def run_sweep(
             before any draw is evaluated.
     """
     t0 = time.perf_counter()
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+    check_type(config, SweepConfig, "config")
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ConfigError(f"--n {n!r}: need a positive number of draws")
+    n = int(n)
     if n > MAX_DRAWS:
         raise ConfigError(f"--n {n}: at most {MAX_DRAWS:.0e} draws in one sweep directory")
+    check_path(out, "--out")
+    if not callable(evaluate):
+        raise ConfigError(f"evaluate: expected a function, got {brief(evaluate)}")
+    if on_part is not None and not callable(on_part):
+        raise ConfigError(f"on_part: expected a function or None, got {brief(on_part)}")
+    if timeout is not None:
+        timeout = finite_real(timeout, "timeout", positive=True)
     check_scheduler(scheduler, workers)
     for flag, value in (("progress", progress), ("force", force), ("csv", csv), ("plots", plots)):
         check_flag(value, flag)
