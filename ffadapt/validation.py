@@ -3,8 +3,14 @@
 * :func:`check_vector`: a state, reference or parameter vector as a float array of the
   expected size with finite entries, else :class:`~ffadapt.exceptions.StateError` naming it.
 * :func:`finite_or_null`: figures made ready for strict JSON (NaN and ±inf as ``null``).
-* :func:`check_type` and :func:`real`: arguments of public functions, refused with a
-  :class:`~ffadapt.exceptions.ConfigError` naming them instead of failing deeper inside.
+* :func:`check_type`, :func:`real`, :func:`finite_real`, :func:`whole`, :func:`check_flag`
+  and :func:`check_path`: arguments of public functions, refused with a
+  :class:`~ffadapt.exceptions.ConfigError` naming them instead of failing deeper inside
+  (numpy scalars are numbers and bools; integers beyond the floats are refused).
+* :func:`real_array`: what a user's code returns (a controller's torque) as a new float
+  array, or None where it is not real numbers.
+* :func:`input_problem`, :func:`read_regular_file`, :func:`load_json`: inputs read without
+  ever opening a FIFO or a device, and JSON nested too deep refused as a ValueError.
 """
 
 from __future__ import annotations

@@ -179,3 +179,14 @@ def test_random_rows_with_a_valid_fingerprint_are_merged_only_when_valid(
     assert sorted(table.column("draw").to_pylist()) == sorted(2 * list(done))
     for i in done:
         assert check_rows(done[i], i, config) is None
+
+
+def test_names_that_are_not_a_draws_part_are_left_alone(config, finished, fingerprint, tmp_path):
+    out = tmp_path / "sweep"
+    import shutil
+
+    shutil.copytree(finished.out, out)
+    for name in ("draw_-00001.json", "draw_1.json", "draw_x.json"):
+        (out / "parts" / name).write_text("{}")
+    done, foreign, damaged = SweepDirectory(out).scan(N, fingerprint, config)
+    assert sorted(done) == list(range(N)) and not foreign and not damaged

@@ -157,7 +157,7 @@ class SweepDirectory:
                 i = int(p.stem.removeprefix("draw_"))
             except ValueError:
                 continue
-            if p.name != self.part_path(i).name:  # draw_1.json is not draw_000001.json
+            if i < 0 or p.name != self.part_path(i).name:  # draw_1.json is not draw_000001
                 continue
             data = self._load(i)
             if data is None:
