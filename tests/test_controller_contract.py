@@ -99,6 +99,18 @@ def _at_first_call(result: Any) -> Any:
     return lambda m, r, x: result
 
 
+class _Booby(ControlOutput):
+    """A ControlOutput whose torque raises when it is read."""
+
+    @property  # type: ignore[override]
+    def tau(self) -> np.ndarray:
+        raise RuntimeError("read me not")
+
+    @tau.setter
+    def tau(self, value: np.ndarray) -> None:
+        pass
+
+
 @pytest.mark.parametrize(
     ("compute", "reason", "words"),
     [
@@ -121,6 +133,8 @@ def _at_first_call(result: Any) -> Any:
         (_at_first_call(ControlOutput(None, np.zeros(0))), "controller_error", "tau of NoneType"),
         (_at_first_call(ControlOutput(np.zeros(N), np.zeros(0), np.zeros(3))),
          "controller_error", "reference_velocity"),
+        (_at_first_call(_Booby(np.zeros(N), np.zeros(0))), "controller_error",
+         "its output raised RuntimeError: read me not"),
     ],
 )  # fmt: skip
 def test_a_controller_failing_at_its_first_call_keeps_the_start(

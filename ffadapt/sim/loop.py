@@ -302,7 +302,16 @@ class Simulator:
                 f"controller error at t = {t:.6g} s: {type(e).__name__}"
                 + (f": {what}" if what else ""),
             ) from e
-        return self._checked_output(out, t, xc.shape), ref
+        try:
+            return self._checked_output(out, t, xc.shape), ref
+        except _Stop:
+            raise
+        except Exception as e:  # an output whose attributes raise when they are read
+            raise _Stop(
+                "controller_error",
+                f"controller error at t = {t:.6g} s: its output raised {type(e).__name__}"
+                + (f": {_first_line(e)}" if str(e) else ""),
+            ) from e
 
     def _checked_output(self, out: object, t: float, x_shape: tuple[int, ...]) -> ControlOutput:
         """The controller's output as the loop's own :class:`ControlOutput` (checked copies).
