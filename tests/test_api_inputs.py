@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 import ffadapt
 from ffadapt.control import AccelerationBasedController
+from ffadapt.dynamics.parameters import physical_to_dynamic
 from ffadapt.exceptions import FFAdaptError
 from ffadapt.sim import ActuatorModel, SensorNoise
 from ffadapt.sim.trajectory import Excitation, InclinedCircle
@@ -246,6 +247,10 @@ def _chaser_scenario(edit: tuple[str, str] | None = None, target: str | None = "
         (lambda sc: _chaser_scenario(target=None), "has no target link"),
         (lambda sc: sc.replace(base_pose0=np.r_[1e300, 0.0, 0.0, sc.base_pose0[3:]]),
          "from the world origin"),
+        (lambda sc: sc.with_parameters(a_true=np.r_[
+            physical_to_dynamic(1e9, np.zeros(3), np.diag([5e11, 5e11, 7e11])),
+            physical_to_dynamic(1e-9, np.zeros(3), np.diag([1e-12, 1e-12, 1.5e-12]))]),
+         "the plant's mass matrix is ill-conditioned"),
     ],
 )  # fmt: skip
 def test_named_cases_are_refused_naming_the_argument(call: Callable[..., Any], words: str) -> None:

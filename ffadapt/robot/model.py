@@ -15,6 +15,7 @@ the angular velocity, *both expressed in the root frame* (LOCAL).
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +34,25 @@ from .reroot import find_path, reroot
 #: the largest condition number of a robot's mass matrix, scaled by its diagonal (beyond it
 #: a solve with it loses more than 12 of the 16 digits of a double)
 MAX_MASS_MATRIX_CONDITION = 1e12
+
+
+def mass_matrix_condition(model: pin.Model, q: np.ndarray) -> float:
+    """The condition number of ``model``'s mass matrix at ``q``, scaled by its diagonal.
+
+    ``cond(D^-1/2 H D^-1/2)`` with ``D = diag(H)``: independent of the units of the
+    coordinates; inf for a matrix with a non-positive diagonal or non-finite entries.
+    """
+    H = pin.crba(model, model.createData(), q)
+    H = np.triu(H) + np.triu(H, 1).T
+    diag = np.diag(H)
+    with np.errstate(all="ignore"):
+        scaled = H / np.sqrt(np.outer(diag, diag))
+        if not (np.all(diag > 0) and np.all(np.isfinite(scaled))):
+            return math.inf
+        try:
+            return float(np.linalg.cond(scaled))
+        except np.linalg.LinAlgError:  # an SVD that does not converge
+            return math.inf
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
@@ -183,20 +203,10 @@ class FreeFloatingRobot:
         Raises:
             URDFError: naming the massless links of the arm and the condition number.
         """
-        m, d = self.base_model, self.base_data
         phi = np.clip(np.zeros(self.n), self.limits.lower, self.limits.upper)
         q = np.concatenate([np.zeros(6), [1.0], phi])
-        H = pin.crba(m, d, q)
-        H = np.triu(H) + np.triu(H, 1).T
-        diag = np.diag(H)
-        with np.errstate(all="ignore"):
-            scaled = H / np.sqrt(np.outer(diag, diag))
-            try:
-                ok = np.all(diag > 0) and np.all(np.isfinite(scaled))
-                cond = float(np.linalg.cond(scaled)) if ok else np.inf
-            except np.linalg.LinAlgError:  # an SVD that does not converge
-                cond = np.inf
-        if np.isfinite(cond) and cond <= MAX_MASS_MATRIX_CONDITION:
+        cond = mass_matrix_condition(self.base_model, q)
+        if cond <= MAX_MASS_MATRIX_CONDITION:
             return
         bodies = {self.base_link, *(j.child for j in self.path.movable)}  # each one a body
         light = [

@@ -28,7 +28,7 @@ from ..dynamics.parameters import (
 )
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
-from ..robot.model import FreeFloatingRobot
+from ..robot.model import MAX_MASS_MATRIX_CONDITION, FreeFloatingRobot, mass_matrix_condition
 from ..sim.actuators import ActuatorModel
 from ..sim.sensors import SensorNoise
 from ..sim.settings import MAX_STEPS, RunSettings
@@ -172,6 +172,14 @@ class Scenario:
             object.__setattr__(self, "regressor", Regressor(self.robot))
         else:
             check_type(self.regressor, Regressor, "regressor")
+        q0, _ = self.initial_state()
+        cond = mass_matrix_condition(self.plant_model(), q0)
+        if not cond <= MAX_MASS_MATRIX_CONDITION:  # the plant the true parameters make
+            raise ConfigError(
+                f"a_true: the plant's mass matrix is ill-conditioned at the start (condition "
+                f"number {cond:.3g} scaled by its diagonal, at most "
+                f"{MAX_MASS_MATRIX_CONDITION:.0e})"
+            )
         try:  # the circle's settings, checked by the circle itself
             self.trajectory()
         except TypeError as e:  # a setting InclinedCircle does not take
