@@ -358,10 +358,18 @@ class StagedDirectory:
         """Put the staged outputs in place of the old ones (nothing to do when not staged).
 
         Raises:
-            OutputError: a rename failed; the outputs that were moved are moved back.
+            OutputError: a name of ``ours`` holds something other than a regular file now
+                (nothing is moved), or a rename failed (what was moved is moved back).
         """
         if not self.staged:
             return
+        for name in self.ours:  # only regular files (or links) go, whatever appeared since
+            kind = file_kind(self.path / name)
+            if kind not in (None, "regular file", "symbolic link"):
+                raise OutputError(
+                    self.path / name,
+                    f"{self.path / name} is a {kind}, where this command writes a file",
+                )
         trash = self.path / f"{REPLACED_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
         moved: list[tuple[Path, Path]] = []  # (from, to), to undo a failed commit
         new = sorted(p for p in self.target.rglob("*") if not p.is_dir() or p.is_symlink())

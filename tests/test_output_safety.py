@@ -278,3 +278,20 @@ def test_a_failed_commit_puts_everything_back(tmp_path: Path, monkeypatch) -> No
         "a.txt": "old a.txt",
         "b.txt": "old b.txt",
     }
+
+
+def test_a_special_file_that_appears_during_the_run_is_not_replaced(tmp_path: Path) -> None:
+    """A FIFO made at an output's name while the run was staged: the commit refuses it and
+    moves nothing."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "a.txt").write_text("old")
+    directory = StagedDirectory(out, ["a.txt", "b.txt"])
+    directory.open()
+    (directory.target / "a.txt").write_text("new")
+    still = _fifo(out / "b.txt")
+    with pytest.raises(OutputError, match="is a FIFO, where this command writes a file"):
+        directory.commit()
+    directory.discard()
+    directory.close()
+    assert still() and (out / "a.txt").read_text() == "old"
