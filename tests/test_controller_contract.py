@@ -11,6 +11,7 @@ discrete-time controller in another mode or at another rate too.
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -237,7 +238,10 @@ _OUTPUTS = st.one_of(
 )
 
 
-@settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60 * (10 if os.environ.get("HYPOTHESIS_PROFILE") == "dev" else 1),
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(first=_OUTPUTS, later=_OUTPUTS, size=st.sampled_from([0, 0, 3]))
 def test_any_output_ends_as_a_run_or_a_stop_category(scenario, first, later, size) -> None:
     """Random return values and types at the first and the later calls: the run completes or

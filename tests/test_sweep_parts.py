@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -155,7 +156,10 @@ def mutated_rows(draw: st.DrawFn, rows: list[dict[str, Any]]) -> Any:
     return rows
 
 
-@settings(max_examples=150, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=150 * (10 if os.environ.get("HYPOTHESIS_PROFILE") == "dev" else 1),
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(data=st.data())
 def test_random_rows_with_a_valid_fingerprint_are_merged_only_when_valid(
     config, finished, fingerprint, tmp_path_factory, data
