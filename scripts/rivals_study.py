@@ -25,7 +25,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-tune", action="store_true", help="use --out/tuning.json as it is")
     p.add_argument("--seeds", type=int, nargs="+", default=list(rivals.DEFAULT_SEEDS))
-    p.add_argument("--tuning-seeds", type=int, nargs="+", default=[0])
+    p.add_argument(
+        "--tuning-seeds",
+        type=int,
+        nargs="+",
+        default=[100],
+        help="seeds of the tuning runs (held out of the study's)",
+    )
     p.add_argument("--duration", type=float, default=32.0)
     p.add_argument("--labels", nargs="+", default=None)
     args = p.parse_args(argv)

@@ -24,6 +24,7 @@ __all__ = [
     "MomentumFit",
     "Run",
     "excitation_measure",
+    "figure_names",
     "identifiability_report",
     "identify_run",
     "load_run",
@@ -35,4 +36,17 @@ __all__ = [
     "scaled_parameter_errors",
     "summarize",
     "weighted_parameter_error",
+    "write_figures",
 ]
+
+#: names of :mod:`ffadapt.analysis.plots`, imported on first use (matplotlib costs ~1 s)
+_PLOTS = ("figure_names", "write_figures")
+
+
+def __getattr__(name: str) -> object:
+    """``figure_names`` and ``write_figures`` from :mod:`.plots`, loaded when first asked for."""
+    if name in _PLOTS:
+        from . import plots
+
+        return getattr(plots, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -46,7 +46,7 @@ from scipy.linalg import solve_triangular
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
-from ..validation import real
+from ..validation import brief, real, real_array
 from .adaptive import AdaptiveController
 from .estimation import DEFAULT_PRIOR_STD, information_update
 from .filters import DifferentiatingFilter, check_filter
@@ -307,12 +307,17 @@ class AccelerationBasedController(IdentifyingController):
             robot, gains, a_hat0, adapt=False, reading=reading, dls_damping=dls_damping,
             nullspace_gain=nullspace_gain, centering_gain=centering_gain, regressor=regressor,
         )  # fmt: skip
-        std = np.broadcast_to(np.asarray(residual_std, dtype=float), (2,))
+        std = real_array(residual_std)
+        if std is None or std.shape not in ((), (2,)):
+            raise ConfigError(f"residual_std: {brief(residual_std)}: expected 1 or 2 numbers")
+        std = np.broadcast_to(std, (2,))
+        prior = None if prior_std is None else real_array(prior_std)
+        if prior_std is not None and (prior is None or prior.ndim != 1):
+            raise ConfigError(f"prior_std: {brief(prior_std)}: expected a vector of numbers")
         settings = DynamicsRLSSettings(
             control_period=control_period, cutoff=cutoff,
             residual_std=(float(std[0]), float(std[1])), forgetting=forgetting,
-            prior_std=None if prior_std is None else tuple(np.asarray(prior_std, dtype=float)),
-            update_period=update_period,
+            prior_std=None if prior is None else tuple(prior), update_period=update_period,
         )  # fmt: skip
         super().__init__(
             law,

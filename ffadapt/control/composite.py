@@ -88,6 +88,7 @@ from ..dynamics.consistency import project_consistent
 from ..dynamics.momentum import MomentumRegressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
+from ..validation import check_flag
 from .adaptive import AdaptiveController
 from .controller import ControlOutput
 from .estimation import momentum_noise_covariance
@@ -184,7 +185,7 @@ class CompositeAdaptiveController(AdaptiveController):
         if control_period is not None and not (np.isfinite(control_period) and control_period > 0):
             raise ConfigError(f"control_period: {control_period!r} s must be positive")
         self.control_period = None if control_period is None else float(control_period)
-        self.projection = bool(projection)
+        self.projection = check_flag(projection, "projection")
         if self.projection and self.control_period is None:
             raise ConfigError("control_period: the projection needs the sampled period")
         self.velocity_var: np.ndarray | None = None

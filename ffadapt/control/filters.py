@@ -42,7 +42,10 @@ def check_filter(cutoff: float, sample_rate: float | None, order: int) -> None:
     """
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
         raise ConfigError(f"order: {order!r} must be a whole number >= 1")
-    if not (isinstance(cutoff, (int, float)) and math.isfinite(cutoff) and cutoff > 0):
+    if isinstance(cutoff, (bool, np.bool_)) or not isinstance(cutoff, (int, float, np.number)):
+        raise ConfigError(f"cutoff: {cutoff!r} Hz must be a positive number")
+    cutoff = float(cutoff)
+    if not (math.isfinite(cutoff) and cutoff > 0):
         raise ConfigError(f"cutoff: {cutoff!r} Hz must be a positive number")
     if sample_rate is not None:
         if not (math.isfinite(sample_rate) and sample_rate > 0):

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..dynamics.consistency import project_consistent
 from ..exceptions import ConfigError
-from ..validation import real
+from ..validation import check_flag, real, real_array
 from .adaptive import AdaptiveController
 from .controller import Controller, ControlOutput
 from .estimation import gate
@@ -168,12 +168,14 @@ class IdentifyingController(Controller):
         self.control_period = period
         self.gate_threshold = float(gate_threshold)
         self.apply_every = round(ratio)
-        self.projection = bool(projection)
+        self.projection = check_flag(projection, "projection")
         self.torque_latency = int(torque_latency)
-        effort = np.full(self.n, np.inf) if effort_limits is None else effort_limits
-        self._effort = np.asarray(effort, dtype=float)
-        if self._effort.shape != (self.n,) or not np.all(self._effort > 0):
+        effort = np.full(self.n, np.inf) if effort_limits is None else real_array(effort_limits)
+        if effort is not None and effort.shape == ():
+            effort = np.full(self.n, float(effort))
+        if effort is None or effort.shape != (self.n,) or not np.all(effort > 0):
             raise ConfigError(f"effort_limits: expected {self.n} positive numbers")
+        self._effort = effort
         self.identifier = identifier
         law = torque_law.state_size()
         history = (1 + self.torque_latency) * self.n if identifier.uses_torque else 0
