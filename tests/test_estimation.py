@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import momentum_state
 
@@ -94,9 +95,62 @@ def test_gate_takes_the_estimate_where_informed_only():
         {"velocity_std": (-1.0,) * 13},
         {"noise_model": "oracle"},
         {"noise_update_period": 1.5e-3},  # not a multiple of 1 ms
+        {"linear_rows": "position"},
+        {"position_std": 0.0},
+        {"pose_delay": -1},
+        {"pose_delay": 1.5},
+        {"angular_std": -1.0},
     ],
 )
 def test_bad_settings_are_refused(kwargs):
     base = {"control_period": 1e-3, "velocity_std": (1.0,) * 13}
     with pytest.raises(ConfigError):
         RLSSettings(**{**base, **kwargs})
+
+
+def test_first_moment_rows_online_on_an_exact_run(practical):
+    """(F1) online: the recorded states of an exact run identify the parameters, zero momentum.
+
+    4 s of the practical circle recorded at 1 kHz, the filter at 1 Hz: the filtered relation
+    is exact, so what is left is the prior's weight after 4 s of a slow circle.
+    """
+    from ffadapt.analysis.excitation import weighted_parameter_error
+    from ffadapt.scenarios import simulate
+
+    run = simulate(practical, duration=4.0, backend="python", record_dt=1e-3).run
+    robot = practical.robot
+    std = (1e-3,) * 3 + (1e-4,) * 3 + (4e-5,) * 7
+    settings = RLSSettings(control_period=1e-3, velocity_std=std, linear_rows="first-moment",
+                           position_std=1e-3, update_period=0.01)  # fmt: skip
+    est = MomentumRLS(practical.regressor, settings, practical.a_nominal)
+    assert est.d == 26 and est.frame == "world"
+    s = est.initial_state()
+    for k in range(run.num_samples):
+        pose, tw = run.ee_pose[k], run.ee_twist[k]
+        R = pin.XYZQUATToSE3(pose).rotation
+        q, v = robot.inverted_state_from_ee(pose, run.phi[k], np.r_[R.T @ tw[:3], R.T @ tw[3:]],
+                                            run.dphi[k])  # fmt: skip
+        s = est.step(q, v, s)
+    a = est.estimate(s)[:20]
+    # measured: masses -0.24 % and -0.16 %, weighted error 3.0e-3 (the momentum rows' 1.2e-3),
+    # angular momentum 9e-5 kg m^2/s; the planned model was 0.36 away
+    assert a[0] == pytest.approx(practical.a_true[0], rel=5e-3)
+    assert a[10] == pytest.approx(practical.a_true[10], rel=5e-3)
+    assert weighted_parameter_error(a, practical.a_true) < 1e-2
+    assert np.allclose(est.momentum(s), 0.0, atol=1e-3)
+    assert est.momentum(s)[:3].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_pose_delay_pairs_the_previous_pose_with_the_joints_of_now(practical, rng):
+    settings = RLSSettings(control_period=1e-3, velocity_std=(1.0,) * 13, cutoff=CUTOFF,
+                           linear_rows="first-moment", pose_delay=1)  # fmt: skip
+    est = MomentumRLS(practical.regressor, settings, practical.a_nominal)
+    rows = est.rows
+    s = est.initial_state()
+    (q1, v1), (q2, v2) = momentum_state(practical, rng), momentum_state(practical, rng)
+    s = est.step(q1, v1, s)
+    new = s.copy()
+    W0, A, used = est._rows(q2, v2, s, new, True)
+    assert np.array_equal(used[:7], q1[:7]) and np.array_equal(used[7:], q2[7:])
+    G0, G = rows.first_moment_rows(used)
+    assert np.allclose(W0[:3], G0) and np.allclose(A[:3], G)

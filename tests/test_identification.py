@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import momentum_state
 
@@ -67,3 +68,31 @@ def test_bad_inputs_are_refused(practical, rng):
         fit_rows(t, W0, A, cutoff=600.0)  # above Nyquist of 1 kHz rows
     with pytest.raises(ConfigError, match="evenly"):
         fit_rows(np.r_[t[:-1], 1.0], W0, A, cutoff=1.0)
+
+
+def test_first_moment_rows_give_the_parameters_from_an_exact_run(practical):
+    """(O4) on 4 s of an exact run: the first moment and the angular momentum rows suffice."""
+    run = simulate(practical, duration=4.0, backend="python").run
+    fit = identify_run(run, practical.robot, practical.regressor, linear="first-moment")
+    assert fit.linear == "first-moment" and fit.first_moment is not None
+    # the same conditioning as the momentum rows' test above: 1e-9 measured
+    assert weighted_parameter_error(fit.a_hat, practical.a_true) < 1e-7
+    # g0 / M is the system's centre of mass, and the momentum is zero
+    model = practical.plant_model()
+    total = sum(inertia.mass for inertia in model.inertias)
+    robot = practical.robot
+    pose = run.ee_pose[0]
+    R = pin.XYZQUATToSE3(pose).rotation
+    tw = run.ee_twist[0]
+    q, _ = robot.inverted_state_from_ee(pose, run.phi[0], np.r_[R.T @ tw[:3], R.T @ tw[3:]],
+                                        run.dphi[0])  # fmt: skip
+    com = pin.centerOfMass(model, model.createData(), q)
+    assert np.allclose(fit.first_moment / total, com, atol=1e-8)
+    assert np.allclose(fit.h0, 0.0, atol=1e-8)
+    with pytest.raises(ConfigError, match="linear"):
+        identify_run(run, practical.robot, practical.regressor, linear="position")
+    with pytest.raises(ConfigError, match="pose_delay"):
+        identify_run(run, practical.robot, practical.regressor, pose_delay=-1.0)
+    with pytest.raises(ConfigError, match="weighting"):
+        identify_run(run, practical.robot, practical.regressor, linear="first-moment",
+                     weighting="model")  # fmt: skip

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
+from conftest import momentum_state
 
 from ffadapt.dynamics.momentum import (
     MomentumRegressor,
@@ -85,3 +87,46 @@ def test_world_rows_are_constant_along_a_free_motion(practical, rng):
     # Euler does not conserve momentum exactly: its drift over 0.2 s is O(dt) of |h|
     assert np.allclose(h, h0, atol=1e-2 * np.abs(h0).max())
     assert np.allclose(h, world_momentum(model, data, q, v), atol=1e-10 * np.abs(h).max())
+
+
+def test_first_moment_rows_are_the_mass_times_the_centre_of_mass(practical, rng):
+    """(M3): G0 + G a is the total mass times Pinocchio's centre of mass of the true model."""
+    model = practical.plant_model()
+    data = model.createData()
+    rows = MomentumRegressor(practical.regressor)
+    total = sum(inertia.mass for inertia in model.inertias)
+    for _ in range(5):
+        q, _ = _random_state(practical, rng)
+        G0, G = rows.first_moment_rows(q)
+        expected = total * pin.centerOfMass(model, data, q)
+        # kg m of ~1e2: round-off of the sums
+        assert np.allclose(G0 + G @ practical.a_true, expected, atol=1e-11 * np.abs(expected).max())
+    # the inertia columns do not enter, the known part is the massless-uncertain model's
+    assert np.all(G[:, 4:10] == 0.0) and np.all(G[:, 14:20] == 0.0)
+    known = practical.regressor.known_model
+    assert rows.known_mass == pytest.approx(sum(i.mass for i in known.inertias), rel=1e-15)
+
+
+def test_first_moment_is_constant_along_a_free_motion(practical, rng):
+    """With zero linear momentum the first moment stays put (it is the momentum's integral).
+
+    Semi-implicit Euler keeps it only to O(dt): halving the step halves the drift, which
+    shows that what is left is the integrator's, not the rows'.
+    """
+    model = practical.plant_model()
+    data = model.createData()
+    q0, v0 = momentum_state(practical, rng)
+    rows = MomentumRegressor(practical.regressor)
+    G0, G = rows.first_moment_rows(q0)
+    g0 = G0 + G @ practical.a_true
+    drift = []
+    for steps in (200, 400):  # 0.2 s at 1 ms and at 0.5 ms
+        q, v, dt = q0.copy(), v0.copy(), 0.2 / steps
+        for _ in range(steps):
+            v = v + dt * pin.aba(model, data, q, v, np.zeros(model.nv))
+            q = pin.integrate(model, q, dt * v)
+        G0, G = rows.first_moment_rows(q)
+        drift.append(np.abs(G0 + G @ practical.a_true - g0).max())
+    # measured: 5e-4 kg m of ~5 kg m at 1 ms
+    assert drift[0] < 1e-3 * np.abs(g0).max()
+    assert 1.6 < drift[0] / drift[1] < 2.4

@@ -30,6 +30,21 @@ noise through the lever arm between the end-effector and the centre of mass
 not enough. Without a noise model (``velocity_std=None``) a constant ``L`` from the first
 solve's residual covariance is used instead.
 
+Position-level linear rows (``linear="first-moment"``). The linear rows multiply the
+end-effector's linear velocity by the whole system's mass, and a velocity estimated from
+20 Hz vision carries low-frequency noise that the row filter keeps: the errors in variables
+then shrink the masses (docs/studies.md). With zero linear momentum the first moment of
+mass is constant (M3 of :mod:`ffadapt.dynamics.momentum`), a relation in the poses alone; the
+linear rows are replaced by it and the angular rows are taken about a point ``O`` near the
+system's centre of mass, ``L_O = L - O x l``, where the linear-velocity noise, which moves
+every body alike, adds no momentum (``sum_i m_i (c_i - c) x n = 0``)::
+
+    G0(q_k) + G(q_k) a = g0,       W0_O(q_k, v_k) + A_O(q_k, v_k) a = L_O             (O4)
+
+``g0`` (3) and ``L_O`` (3) are unknowns; ``O`` is the centre of mass of the previous solve
+(three solves, from the world origin). Both row sets are filtered alike and weighted by the
+residual covariance.
+
 The column scales ``D`` only condition the solve (the solution of a full-rank problem does
 not depend on them); by default the columns' own norms (no knowledge of the truth is used).
 """
@@ -52,6 +67,8 @@ from .runfile import Run
 #: how the six components are weighted in (O2): the sensor noise model (O3), the first
 #: solve's residual covariance, or not at all
 ROW_WEIGHTINGS = ("model", "residual", "none")
+#: what the linear rows are: the linear momentum (O1), or the first moment of mass (O4)
+LINEAR_ROWS = ("momentum", "first-moment")
 #: rows between two evaluations of (O3) (it varies with the configuration only) [rows]
 COVARIANCE_STRIDE = 50
 
@@ -69,6 +86,9 @@ class MomentumFit:
         singular_values: singular values of the weighted, scaled stacked regressor.
         rows: number of time rows used.
         cutoff: [Hz]; order: filter order; frame: ``"root"`` or ``"world"``.
+        linear: what the linear rows were (:data:`LINEAR_ROWS`).
+        first_moment: (3,) the estimated first moment of mass ``g0`` of (O4) [kg m]
+            (``linear="first-moment"``; None otherwise).
     """
 
     a_hat: np.ndarray
@@ -81,6 +101,8 @@ class MomentumFit:
     cutoff: float
     order: int
     frame: str
+    linear: str = "momentum"
+    first_moment: np.ndarray | None = None
 
     @property
     def condition_number(self) -> float:
@@ -89,7 +111,7 @@ class MomentumFit:
 
 
 def measured_states(
-    run: Run, robot: FreeFloatingRobot, *, measured: bool = True
+    run: Run, robot: FreeFloatingRobot, *, measured: bool = True, pose_delay: int = 0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverted-chain states of a run's rows, from what the controller measured.
 
@@ -98,6 +120,10 @@ def measured_states(
         robot: its robot.
         measured: use the ``*_measured`` keys when the run has them (a sensor model); False,
             or a run without them, uses the recorded (true) state.
+        pose_delay: rows by which the end-effector pose is delayed (the first row's held at
+            the start), to align it with joint readings that are that many rows old (a
+            sensor latency): the pose estimate is of the instant of use, the encoders'
+            of the instant of sampling.
 
     Returns:
         ``t`` (N,) [s], ``q`` (N, 7+n), ``v`` (N, 6+n) (twist LOCAL, as the controller sees it).
@@ -107,6 +133,13 @@ def measured_states(
     pose, twist, phi, dphi = (
         np.asarray(getattr(run, f"{k}_measured" if use else k), dtype=float) for k in keys
     )
+    if isinstance(pose_delay, bool) or not isinstance(pose_delay, (int, np.integer)):
+        raise ConfigError(f"pose_delay: {pose_delay!r} must be a whole number of rows")
+    if pose_delay < 0:
+        raise ConfigError(f"pose_delay: {pose_delay} rows must be >= 0")
+    if pose_delay:
+        d = int(min(pose_delay, pose.shape[0]))
+        pose = np.concatenate([np.repeat(pose[:1], d, axis=0), pose[: pose.shape[0] - d]])
     N = run.num_samples
     q = np.empty((N, 7 + robot.n))
     v = np.empty((N, 6 + robot.n))
@@ -272,6 +305,25 @@ def row_covariances(
     return out
 
 
+def first_moment_rows(
+    rows: MomentumRegressor, q: np.ndarray, v: np.ndarray, origin: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of (O4) at every row of a state history: ``W0`` (N, 6), ``A`` (N, 6, p).
+
+    Rows 0-2: the first moment of mass ``G0 + G a`` (M3); rows 3-5: the angular momentum about
+    ``origin`` (3,) [m, world], ``L - origin x l`` of the world-frame rows (M2).
+    """
+    W, A = rows.run_rows(q, v, frame="world")
+    S = pin.skew(np.asarray(origin, dtype=float))
+    N = q.shape[0]
+    W_out, A_out = np.empty_like(W), np.empty_like(A)
+    W_out[:, 3:] = W[:, 3:] - W[:, :3] @ S.T
+    A_out[:, 3:] = A[:, 3:] - np.einsum("ij,kjp->kip", S, A[:, :3])
+    for k in range(N):
+        W_out[k, :3], A_out[k, :3] = rows.first_moment_rows(q[k])
+    return W_out, A_out
+
+
 def identify_run(
     run: Run,
     robot: FreeFloatingRobot,
@@ -284,6 +336,8 @@ def identify_run(
     velocity_std: np.ndarray | None = None,
     weighting: str | None = None,
     t_max: float | None = None,
+    linear: str = "momentum",
+    pose_delay: float = 0.0,
 ) -> MomentumFit:
     """(O2) on a run: rows from the measured states, filtered, solved.
 
@@ -303,13 +357,44 @@ def identify_run(
         weighting: :data:`ROW_WEIGHTINGS`; default ``"model"`` when ``velocity_std`` is
             given, else ``"residual"``.
         t_max: use only the rows up to this time [s] (default: all).
+        linear: :data:`LINEAR_ROWS`. ``"first-moment"``: (O4), which assumes zero linear
+            momentum and estimates the angular momentum whatever ``estimate_momentum``
+            (``h0 = [0; L]``), weighted by the residual covariance.
+        pose_delay: delay of the end-effector pose [s], rounded to rows, as
+            :func:`measured_states` (e.g. the sensors' latency).
     """
-    t, q, v = measured_states(run, robot, measured=measured)
+    if linear not in LINEAR_ROWS:
+        raise ConfigError(f"linear: {linear!r} is not one of {LINEAR_ROWS}")
+    if not (isinstance(pose_delay, (int, float, np.number)) and not isinstance(pose_delay, bool)
+            and np.isfinite(pose_delay) and pose_delay >= 0):  # fmt: skip
+        raise ConfigError(f"pose_delay: {pose_delay!r} s must be a finite number >= 0")
+    t_all = np.asarray(run.t, dtype=float)
+    delay_rows = round(float(pose_delay) * sample_rate(t_all)) if pose_delay else 0
+    t, q, v = measured_states(run, robot, measured=measured, pose_delay=delay_rows)
     if t_max is not None:
         keep = t <= t_max + 1e-9
         t, q, v = t[keep], q[keep], v[keep]
+    rows = MomentumRegressor(regressor)
+    if linear == "first-moment":
+        if weighting not in (None, "residual", "none"):
+            raise ConfigError(f"weighting: {weighting!r} is not available for first-moment rows")
+        origin = np.zeros(3)
+        known_mass = rows.known_mass
+        for _ in range(3):  # O from the previous solve's centre of mass
+            W0, A = first_moment_rows(rows, q, v, origin)
+            fit = fit_rows(t, W0, A, cutoff=cutoff, order=order, estimate_momentum=True,
+                           weighting=weighting or "residual", frame="world")  # fmt: skip
+            assert fit.h0 is not None
+            mass = known_mass + sum(fit.a_hat[10 * b] for b in range(regressor.n_params // 10))
+            if not (np.isfinite(mass) and mass > 0):
+                break
+            origin = fit.h0[:3] / mass
+        assert fit.h0 is not None
+        fit.linear, fit.first_moment = linear, fit.h0[:3].copy()
+        fit.h0 = np.concatenate([np.zeros(3), fit.h0[3:]])
+        return fit
     frame = "world" if estimate_momentum else "root"
-    W0, A = MomentumRegressor(regressor).run_rows(q, v, frame=frame)
+    W0, A = rows.run_rows(q, v, frame=frame)
     covariance = None
     if velocity_std is not None:
         std = np.asarray(velocity_std, dtype=float)

@@ -58,6 +58,21 @@ variance) the posterior ``P`` is an honest covariance: not overconfident by the 
 length, as a white-noise model with the filtered variance would be (by ``f_s / 2B``, ~450 at
 1 kHz and 1 Hz).
 
+First-moment rows (``linear_rows="first-moment"``). A servicer's end-effector linear
+velocity is estimated from 20 Hz vision positions; its low-frequency noise survives the row
+filter, and the linear rows multiply it by the whole system's mass, so that the errors in
+variables shrink the masses (docs/studies.md). With zero linear momentum the first moment
+of mass ``G0(q) + G(q) a = g0`` is constant (M3 of :mod:`ffadapt.dynamics.momentum`), a
+relation in the poses alone, and the angular momentum is the same about every point; about
+the estimated centre of mass ``O = g0_hat / M_hat`` the velocity noise, which moves every
+body alike, adds none. The rows are then::
+
+    [G0; W0_O] + [G; A_O] a - s_k [g0; L] = 0,     W0_O = W0_ang - O x W0_lin          (F1)
+
+(world frame), with ``x = [a; g0; L]`` and the noise covariance
+``blockdiag((M_hat position_std)^2 I, T S_world T^T)``, ``T = [-[O]x, I]``. The pose is
+delayed by ``pose_delay`` samples so that it refers to the instant of the joint readings.
+
 The estimator's whole memory is one flat vector (:meth:`MomentumRLS.initial_state`,
 :meth:`MomentumRLS.step`), so that it can live in a controller's continuous state under
 the simulator's sampled mode (the state's rate is the one-sample change over Δ, which the
@@ -70,6 +85,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 from scipy.linalg import solve_triangular
 
 from ..dynamics.momentum import MomentumRegressor, root_to_world_momentum_map
@@ -84,6 +100,11 @@ DEFAULT_PRIOR_STD = (100.0, 30.0, 30.0, 30.0, 30.0, 30.0, 30.0, 30.0, 30.0, 30.0
 NOISE_MODELS = ("posterior", "plug-in")
 #: default prior standard deviation of the world momentum [kg m/s x3, kg m^2/s x3]
 DEFAULT_MOMENTUM_PRIOR_STD = (10.0, 10.0, 10.0, 10.0, 10.0, 10.0)
+#: what the linear rows are: the linear momentum, or the first moment of mass (F1)
+LINEAR_ROWS = ("momentum", "first-moment")
+#: prior standard deviation of the first moment of mass ``g0`` [kg m] (F1): a few hundred
+#: kilograms a few metres from the world origin
+FIRST_MOMENT_PRIOR_STD = 1e4
 
 
 @dataclass(frozen=True)
@@ -112,6 +133,19 @@ class RLSSettings:
             keeps their information at a tenth of the work).
         noise_floor: relative floor added to ``S_k`` (fraction of its mean diagonal), so that
             a velocity noise of zero (exact measurements) still gives a usable weight.
+        linear_rows: :data:`LINEAR_ROWS`. ``"first-moment"`` (module docstring, F1): the
+            linear rows are the first moment of mass, a relation in the poses alone, and the
+            angular rows are taken about the estimated centre of mass; the unknowns are
+            ``[a; g0; L]`` (the linear momentum is taken as zero, the angular one is estimated
+            whatever ``estimate_momentum``).
+        position_std: the end-effector position's noise [m], as white noise per sample of
+            the same power in the rows' band (first-moment rows' weight,
+            ``(M position_std)^2`` per axis, ``M`` the estimated total mass).
+        pose_delay: control periods by which the measured end-effector pose is delayed so
+            that it refers to the instant of the joint readings (the sensors' latency).
+        angular_std: white noise per sample [kg m^2/s] added to the angular rows' covariance
+            of (F1), for what the velocity noise model leaves out (the filters' lags under
+            motion); 0: the model alone.
     """
 
     control_period: float
@@ -126,6 +160,10 @@ class RLSSettings:
     noise_update_period: float = 0.05
     update_period: float | None = None
     noise_floor: float = 1e-6
+    linear_rows: str = "momentum"
+    position_std: float = 1e-3
+    pose_delay: int = 0
+    angular_std: float = 0.0
 
     def __post_init__(self) -> None:
         """Refuse settings out of range (one-line :class:`ConfigError` naming the setting)."""
@@ -163,6 +201,15 @@ class RLSSettings:
                 )
         if not (math.isfinite(self.noise_floor) and self.noise_floor > 0):
             raise ConfigError(f"noise_floor: {self.noise_floor!r} must be positive")
+        if self.linear_rows not in LINEAR_ROWS:
+            raise ConfigError(f"linear_rows: {self.linear_rows!r} is not one of {LINEAR_ROWS}")
+        if not (math.isfinite(self.position_std) and self.position_std > 0):
+            raise ConfigError(f"position_std: {self.position_std!r} m must be positive")
+        if (isinstance(self.pose_delay, bool) or not isinstance(self.pose_delay, (int, np.integer))
+                or not 0 <= self.pose_delay <= 1000):  # fmt: skip
+            raise ConfigError(f"pose_delay: {self.pose_delay!r} must be 0 to 1000 control periods")
+        if not (math.isfinite(self.angular_std) and self.angular_std >= 0):
+            raise ConfigError(f"angular_std: {self.angular_std!r} kg m^2/s must be >= 0")
 
 
 class MomentumRLS:
@@ -196,10 +243,13 @@ class MomentumRLS:
         #: the momentum equation needs no torque
         self.uses_torque = False
         self.p = regressor.n_params
-        self.d = self.p + (6 if settings.estimate_momentum else 0)
-        self.frame = "world" if settings.estimate_momentum else "root"
+        #: the rows: momentum (root or world frame) or first moment (F1, world frame)
+        self.first_moment = settings.linear_rows == "first-moment"
+        extra = settings.estimate_momentum or self.first_moment
+        self.d = self.p + (6 if extra else 0)
+        self.frame = "world" if extra else "root"
         x0 = np.asarray(x0, dtype=float)
-        if x0.shape == (self.p,) and settings.estimate_momentum:
+        if x0.shape == (self.p,) and extra:
             x0 = np.concatenate([x0, np.zeros(6)])
         if x0.shape != (self.d,) or not np.all(np.isfinite(x0)):
             raise ConfigError(f"x0: shape {x0.shape} but expected ({self.d},), finite")
@@ -216,7 +266,10 @@ class MomentumRLS:
             prior = np.asarray(settings.prior_std, dtype=float)
             if prior.shape != (self.p,):
                 raise ConfigError(f"prior_std: {prior.size} entries, expected {self.p}")
-        if settings.estimate_momentum:
+        if self.first_moment:
+            momentum_std = np.asarray(settings.momentum_prior_std, dtype=float)
+            prior = np.concatenate([prior, np.full(3, FIRST_MOMENT_PRIOR_STD), momentum_std[3:]])
+        elif settings.estimate_momentum:
             prior = np.concatenate([prior, np.asarray(settings.momentum_prior_std, dtype=float)])
         #: (d,) prior standard deviations; the prior information is diag(prior_std^-2)
         self.prior_std = prior
@@ -225,7 +278,9 @@ class MomentumRLS:
             6 * (1 + self.p) + 1, settings.cutoff, 1.0 / settings.control_period, settings.order
         )
         d = self.d
-        edges = np.cumsum([d, d * d, d, self.filter.state_size, 36, 1, 1])
+        self._delay = settings.pose_delay
+        poses = 7 * self._delay + (1 if self._delay else 0)
+        edges = np.cumsum([d, d * d, d, self.filter.state_size, 36, 1, 1, poses])
         self._x = slice(0, edges[0])
         self._R = slice(edges[0], edges[1])
         self._r = slice(edges[1], edges[2])
@@ -233,7 +288,9 @@ class MomentumRLS:
         self._S = slice(edges[3], edges[4])
         self._samples = int(edges[4])
         self._failures = int(edges[5])
-        self.state_size = int(edges[6])
+        #: the last ``pose_delay`` poses (oldest first), then a flag: the buffer is filled
+        self._poses = slice(int(edges[6]), int(edges[7]))
+        self.state_size = int(edges[7])
         self._noise_every = round(settings.noise_update_period / settings.control_period)
         period = settings.update_period or settings.control_period
         self._update_every = round(period / settings.control_period)
@@ -251,15 +308,36 @@ class MomentumRLS:
         """(d,) the current estimate ``x_hat`` (``a``, then ``h0`` when estimated)."""
         return state[self._x]
 
+    def momentum(self, state: np.ndarray) -> np.ndarray | None:
+        """(6,) the estimated world momentum ``[l; L]`` (``l = 0`` with first-moment rows).
+
+        None when the momentum is not estimated (taken as zero).
+        """
+        x = self.estimate(state)
+        if self.first_moment:
+            return np.concatenate([np.zeros(3), x[self.p + 3 :]])
+        return x[self.p :].copy() if self.d > self.p else None
+
+    def centre_of_mass(self, state: np.ndarray) -> np.ndarray:
+        """(3,) the point ``O`` of (F1): the estimated centre of mass (the origin if unknown)."""
+        x = self.estimate(state)
+        mass = self.rows.known_mass + float(np.sum(x[: self.p : 10]))
+        if not (math.isfinite(mass) and mass > 0):
+            return np.zeros(3)
+        return x[self.p : self.p + 3] / mass
+
     def noise_covariance(self, q: np.ndarray, state: np.ndarray) -> np.ndarray:
-        """``S`` (6, 6) of (R2) at the configuration ``q`` (the regressor updated there)."""
+        """``S`` (6, 6) of (R2) at the configuration ``q`` (the regressor updated there).
+
+        With first-moment rows, (F1)'s block-diagonal covariance.
+        """
         p = self.p
         if self.noise_parameters is not None:
             a, P = self.noise_parameters, None
         else:
             a = self.estimate(state)[:p]
             P = self.covariance(state)[:p, :p] if self.settings.noise_model == "posterior" else None
-        return momentum_noise_covariance(
+        S = momentum_noise_covariance(
             self.regressor,
             q,
             a,
@@ -268,6 +346,33 @@ class MomentumRLS:
             frame=self.frame,
             noise_floor=self.settings.noise_floor,
         )
+        if not self.first_moment:
+            return S
+        T = np.hstack([-pin.skew(self.centre_of_mass(state)), np.eye(3)])
+        mass = max(self.rows.known_mass + float(np.sum(a[::10])), self.rows.known_mass)
+        out = np.zeros((6, 6))
+        out[:3, :3] = (mass * self.settings.position_std) ** 2 * np.eye(3)
+        out[3:, 3:] = T @ S @ T.T + self.settings.angular_std**2 * np.eye(3)
+        return 0.5 * (out + out.T)
+
+    def _rows(
+        self, q: np.ndarray, v: np.ndarray, state: np.ndarray, new: np.ndarray, update: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(W0, A, q)`` of this sample: (M1)/(M2), or (F1) at the delayed pose ``q``."""
+        if not self.first_moment:
+            return (*self.rows.rows(q, v, frame=self.frame, update=update), q)
+        if self._delay:  # the pose of `pose_delay` samples ago, with the joints of now
+            buf = state[self._poses]
+            poses = buf[:-1].reshape(self._delay, 7)
+            if not buf[-1]:  # the first sample: as if at rest before it
+                poses = np.repeat(q[None, :7], self._delay, axis=0)
+            new[self._poses] = np.concatenate([poses[1:].ravel(), q[:7], [1.0]])
+            q = np.concatenate([poses[0], q[7:]])
+            update = True
+        W, A = self.rows.rows(q, v, frame="world", update=update)
+        S = pin.skew(self.centre_of_mass(state))
+        G0, G = self.rows.first_moment_rows(q)
+        return np.concatenate([G0, W[3:] - S @ W[:3]]), np.vstack([G, A[3:] - S @ A[:3]]), q
 
     def failures(self, state: np.ndarray) -> int:
         """Samples whose update was skipped (a failed factorisation)."""
@@ -311,7 +416,7 @@ class MomentumRLS:
         """
         st = self.settings
         new = np.array(state, dtype=float, copy=True)
-        W0, A = self.rows.rows(q, v, frame=self.frame, update=update)
+        W0, A, q = self._rows(q, v, state, new, update)
         u = np.concatenate([W0, A.ravel(), [1.0]])
         u_f, new[self._zi] = self.filter.step(u, state[self._zi])
         W0_f, A_f, s_k = u_f[:6], u_f[6:-1].reshape(6, self.p), u_f[-1]

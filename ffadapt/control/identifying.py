@@ -200,6 +200,9 @@ class IdentifyingController(Controller):
 
     def momentum_estimate(self, state: np.ndarray) -> np.ndarray | None:
         """(6,) the identifier's world momentum, when it estimates it (else None)."""
+        momentum = getattr(self.identifier, "momentum", None)
+        if momentum is not None:  # an identifier that knows which of its unknowns it is
+            return momentum(state[self._est])  # type: ignore[no-any-return]
         x = self.identifier.estimate(state[self._est])
         return x[self.p :] if x.size > self.p else None
 

@@ -26,6 +26,18 @@ unknowns when the momentum is not known, entering with the identity as regressor
 Frames: the root-frame form (M1) depends on the joint angles and on the twist only (``H``
 does not depend on the root pose), so it needs no pose measurement; the world form also
 uses the end-effector pose.
+
+The first moment of mass. The linear momentum is the rate of ``sum_i m_i c_i``, the first
+moment of the bodies' masses about the world origin (world axes), which is also linear in
+``a``: each uncertain body contributes ``m p_b + R_b (m c)`` (its link frame's pose
+``(R_b, p_b)`` in the world), the known links their own::
+
+    g(q) = G0(q) + G(q) a = g0 + l t                                                (M3)
+
+constant when the linear momentum ``l`` is zero. (M3) is a position-level identity: it needs
+the poses only, no velocity, so it carries the information of the linear momentum without
+the noise of a velocity estimated from positions (:func:`ffadapt.analysis.identify_run`,
+``linear="first-moment"``).
 """
 
 from __future__ import annotations
@@ -92,6 +104,15 @@ class MomentumRegressor:
         self.n_params = regressor.n_params
         self.nv = regressor.nv
         self._zeros = np.zeros(self.nv)
+        # (M3): the known model (uncertain links massless) and the uncertain links' frames
+        self._known = regressor.known_model
+        self._known_data = self._known.createData()
+        #: the known links' total mass [kg]
+        self.known_mass = float(sum(inertia.mass for inertia in self._known.inertias))
+        offsets = regressor.robot.link_offsets
+        self._body_frames = tuple(
+            (self._known.getFrameId(link), offsets.get(link)) for link in regressor.links
+        )
 
     def rows(
         self, q: np.ndarray, v: np.ndarray, *, frame: str = "root", update: bool = True
@@ -120,6 +141,24 @@ class MomentumRegressor:
             X_inv = root_to_world_momentum_map(q[:7])
             W0, A = X_inv @ W0, X_inv @ A
         return W0, A
+
+    def first_moment_rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(G0, G)`` of (M3) at the inverted-chain configuration ``q`` (7+n,).
+
+        Returns:
+            G0: (3,) the known links' first moment of mass about the world origin [kg m].
+            G: (3, p) its regressor: ``[p_b, R_b, 0]`` per uncertain body (m, m c, inertia).
+        """
+        m, d = self._known, self._known_data
+        q = np.asarray(q, dtype=float)
+        com = pin.centerOfMass(m, d, q)
+        pin.updateFramePlacements(m, d)
+        G = np.zeros((3, self.n_params))
+        for b, (frame_id, offset) in enumerate(self._body_frames):
+            M = d.oMf[frame_id] if offset is None else d.oMf[frame_id] * offset
+            G[:, 10 * b] = M.translation
+            G[:, 10 * b + 1 : 10 * b + 4] = M.rotation
+        return self.known_mass * com, G
 
     def run_rows(
         self, q: np.ndarray, v: np.ndarray, *, frame: str = "root"

@@ -392,10 +392,15 @@ class Scenario:
         if label == "momentum_identification":
             controller_keys = ("gate_threshold", "apply_period", "projection")
             kwargs = {k: options.pop(k) for k in controller_keys if k in options}
+            # the first-moment rows' settings, for linear_rows="first-moment" (docs/studies.md)
+            rls: dict[str, Any] = {
+                "position_std": float(np.max(self.position_noise(period))),
+                "pose_delay": int(getattr(self.sensors, "latency", 0)),
+                **MOMENTUM_IDENTIFICATION_SETTINGS,
+            }
             settings = RLSSettings(
                 control_period=period, velocity_std=tuple(noise),
-                estimate_momentum=estimate_momentum,
-                **{**MOMENTUM_IDENTIFICATION_SETTINGS, **options},
+                estimate_momentum=estimate_momentum, **{**rls, **options},
             )  # fmt: skip
             return MomentumIdentificationController(
                 self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
@@ -420,6 +425,14 @@ class Scenario:
         """
         sensors = self.sensors if self.sensors is not None else SensorNoise.servicer()
         return np.asarray(sensors.velocity_noise_std(self.robot, control_period), dtype=float)
+
+    def position_noise(self, control_period: float) -> np.ndarray:
+        """(3,) the end-effector position noise the identifying controllers assume [m].
+
+        As :meth:`velocity_noise` (:meth:`~ffadapt.sim.sensors.Sensors.position_noise_std`).
+        """
+        sensors = self.sensors if self.sensors is not None else SensorNoise.servicer()
+        return np.asarray(sensors.position_noise_std(self.robot, control_period), dtype=float)
 
     def true_urdf_xml(self) -> str:
         """The base-rooted URDF with the uncertain links' inertials set to ``a_true``."""

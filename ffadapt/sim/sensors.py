@@ -115,7 +115,17 @@ class Sensors(abc.ABC):
         measurements (the first second left out), Welch's estimate of the density
         (``scipy.signal.welch``); deterministic (seed 0).
         """
-        return _calibrated_velocity_noise(self, robot, float(control_period), float(band))
+        return _calibrated_noise(self, robot, float(control_period), float(band))[1]
+
+    def position_noise_std(
+        self, robot: FreeFloatingRobot, control_period: float, band: float = 1.0
+    ) -> np.ndarray:
+        """(3,) the measured end-effector position's noise [m], as :meth:`velocity_noise_std`.
+
+        White noise per sample of the same power below ``band`` [Hz], from the same bench
+        calibration (the robot at rest, so no lag of a tracking filter enters).
+        """
+        return _calibrated_noise(self, robot, float(control_period), float(band))[0]
 
 
 @dataclass(frozen=True)
@@ -300,10 +310,13 @@ class SensorModel:
 
 
 @functools.lru_cache(maxsize=32)
-def _calibrated_velocity_noise(
+def _calibrated_noise(
     sensors: Sensors, robot: FreeFloatingRobot, control_period: float, band: float
-) -> np.ndarray:
-    """:meth:`Sensors.velocity_noise_std` (cached: one calibration per sensors, robot, rate)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector position (3,) and velocity (6+n,) noise of :meth:`Sensors.velocity_noise_std`.
+
+    Cached: one calibration per sensors, robot, rate and band.
+    """
     from scipy import signal  # only where a calibration runs
 
     if not (math.isfinite(band) and 0 < band < 0.5 / control_period):
@@ -314,14 +327,16 @@ def _calibrated_velocity_noise(
     v = np.zeros(6 + robot.n)
     model = sensors.model(robot, control_period, 0)
     skip, samples = round(1.0 / control_period), round(16.0 / control_period)
-    errors = np.empty((samples, v.size))
+    errors = np.empty((samples, 3 + v.size))
     for k in range(skip + samples):
         m = model.measure(k * control_period, q, v)
         if k >= skip:
-            errors[k - skip] = m.v
+            errors[k - skip, :3] = m.q[:3] - q[:3]
+            errors[k - skip, 3:] = m.v
     fs = 1.0 / control_period
     f, psd = signal.welch(errors, fs=fs, axis=0, nperseg=min(samples, 2**13))
     in_band = (f > 0) & (f <= band)
     out = np.sqrt(0.5 * fs * psd[in_band].mean(axis=0))
     out.setflags(write=False)
-    return out
+    position, velocity = out[:3], out[3:]
+    return position, velocity
