@@ -131,10 +131,10 @@ def tumbling() -> None:
     print(f"== paper-tumbling x1 seed 0, the paper's law ({time.perf_counter() - t0:.0f} s): "
           f"{'complete' if res.complete else res.message}; |h| = {np.linalg.norm(h):.3f}, "
           f"momentum kept to {drift:.1e}")  # fmt: skip
-    cases = (("measurements, pose delayed 1 ms", {"pose_delay": 1e-3}),
-             ("exact states", {"measured": False}))  # fmt: skip
-    for label, options in cases:
-        fit = identify_run(run, sc.robot, sc.regressor, linear="first-moment", **options)
+    # the pose delayed by the encoders' latency in both (on exact states it misaligns them)
+    for label, options in (("measurements", {}), ("exact states", {"measured": False})):
+        fit = identify_run(run, sc.robot, sc.regressor, linear="first-moment",
+                           pose_delay=1e-3, **options)  # fmt: skip
         assert fit.h0 is not None
         e, a = fit.a_hat, sc.a_true
         rel = np.linalg.norm(fit.h0 - h) / np.linalg.norm(h)

@@ -54,11 +54,12 @@ RUN_LABELS = (
 )
 
 #: the acceleration-based rival's settings in the scenarios: the best of the tuning sweep at
-#: x1 the servicer's noise (docs/studies.md; ``python scripts/rival_tuning.py``)
+#: x1 the servicer's noise, on a held-out seed (docs/studies.md; ``python
+#: scripts/rivals_study.py`` writes them per noise level to ``tuning.json``)
 ACCELERATION_BASED_SETTINGS: dict[str, Any] = {
-    "cutoff": 1.0,
+    "cutoff": 0.5,
     "residual_std": (30.0, 30.0),
-    "forgetting": 1.0,
+    "forgetting": 0.9999,
     "gate_threshold": 0.1,
     "update_period": 0.01,
 }
