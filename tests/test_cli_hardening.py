@@ -262,7 +262,11 @@ def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path: Path, factor: float
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "ffadapt.cli", "simulate", "--scenario", "paper",
            "--adapt", "on", "--out", str(out), "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default, as a terminal starts it (a background job starts it ignored)
+    proc = subprocess.Popen(
+        cmd, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     try:
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)

@@ -147,7 +147,11 @@ def test_an_interrupted_run_is_kept(tmp_path: Path, sig: str, code: int) -> None
     out = tmp_path / "int"
     cmd = [sys.executable, "-m", "ffadapt.cli", "simulate", "--scenario", "paper",
            "--adapt", "on", "--out", str(out), "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default, as a terminal starts it (a background job starts it ignored)
+    proc = subprocess.Popen(
+        cmd, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     try:
         deadline = time.monotonic() + 60.0
         while not (out / "robot.urdf").exists() and time.monotonic() < deadline:
