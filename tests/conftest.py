@@ -7,6 +7,7 @@ and create their own Pinocchio ``Data`` where they need one.
 from __future__ import annotations
 
 import os
+import signal
 import sysconfig
 from pathlib import Path
 
@@ -28,6 +29,12 @@ PANDA_URDF_SUFFIX = "cmeel.prefix/share/example-robot-data/robots/panda_descript
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 settings.register_profile("dev", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+# Ctrl-C as a terminal delivers it: a suite started as a background job (`cmd &`, `nohup`)
+# inherits SIGINT ignored, which the commands it starts would inherit too; the Ctrl-C tests
+# are about Python's default handler, so the suite runs with it whatever started it
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 #: the panda chaser's end-effector: the tool centre point of the hand
 PANDA_EE = "panda_hand_tcp"
