@@ -2,6 +2,7 @@
 
     python scripts/rivals_study.py --out runs/rivals              # tuning, then the study
     python scripts/rivals_study.py --out runs/rivals --no-tune    # the study with tuning.json
+    python scripts/rivals_study.py --out runs/rivals --scales 1 5 # some noise levels first
 
 Both steps resume where they stopped (rows.jsonl, tuning.jsonl in --out). Writes
 --out/tuning.json, --out/study.json, --out/tables.md and --out/study.png, and prints the
@@ -19,6 +20,19 @@ from pathlib import Path
 from ffadapt.studies import rivals
 
 
+def _scale(text: str) -> float | str:
+    """A noise level: ``exact`` or a number >= 0 (x the servicer's levels)."""
+    if text == "exact":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number or 'exact'") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("runs/rivals"))
@@ -34,6 +48,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--duration", type=float, default=32.0)
     p.add_argument("--labels", nargs="+", default=None)
+    p.add_argument(
+        "--scales",
+        nargs="+",
+        type=_scale,
+        default=None,
+        help="noise levels to run, in this order (numbers, or 'exact'; default all)",
+    )
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     log = print
@@ -44,8 +65,13 @@ def main(argv: list[str] | None = None) -> int:
         log(f"tuning: {time.perf_counter() - t0:.0f} s")
     best = rivals.best_settings(args.out / "tuning.json")
     t1 = time.perf_counter()
+    scales = (
+        rivals.DEFAULT_SCALES
+        if args.scales is None
+        else tuple("exact" if x == "exact" else float(x) for x in args.scales)
+    )
     specs = rivals.study_specs(labels=args.labels, seeds=args.seeds, duration=args.duration,
-                               options={"acceleration_based": best})  # fmt: skip
+                               scales=scales, options={"acceleration_based": best})  # fmt: skip
     rows = rivals.run_specs(specs, args.out / "rows.jsonl", workers=args.workers, log=log)
     log(f"study: {len(rows)} runs, {time.perf_counter() - t1:.0f} s")
     (args.out / "study.json").write_text(
