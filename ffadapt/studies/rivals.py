@@ -435,6 +435,7 @@ def markdown_tables(rows: list[dict[str, Any]]) -> str:
     scales += sorted({r["scale"] for r in rows} - set(scales), key=str)
     out = []
     rms = summarise(rows, "final_second_rms_position_error")
+    whole = summarise(rows, "rms_position_error")
     wpe = summarise(rows, "final_weighted_parameter_error")
     ipe = summarise(rows, "identified_weighted_parameter_error")
     sat = summarise(rows, "saturated_samples")
@@ -455,20 +456,23 @@ def markdown_tables(rows: list[dict[str, Any]]) -> str:
         if not any(r["planned"] == p for r in rows):
             continue
         out.append(
-            f"\nPlanned model `{p}`: final-second RMS position error [mm], median / worst; "
-            "weighted parameter error of the applied estimate (identified, where it "
-            "differs), median / worst; runs stopped; saturated samples, median.\n"
+            f"\nPlanned model `{p}`: RMS position error over the final second and over the "
+            "whole run [mm], median / worst; weighted parameter error of the applied "
+            "estimate (identified, where it differs), median / worst; runs stopped; "
+            "saturated samples, median.\n"
         )
         out.append(
-            "| controller | noise | RMS [mm] | weighted error | identified | stopped | saturated |"
+            "| controller | noise | final second [mm] | whole run [mm] | weighted error "
+            "| identified | stopped | saturated |"
         )
-        out.append("| --- | --- | --- | --- | --- | --- | --- |")
+        out.append("| --- | --- | --- | --- | --- | --- | --- | --- |")
         for lab in labels:
             for s in scales:
                 k = (lab, p, s)
                 if k not in counts:
                     continue
                 r_med, r_worst = rms[k]
+                a_med, a_worst = whole[k]
                 w_med, w_worst = wpe[k]
                 i_med, i_worst = ipe[k]
                 ident = (
@@ -478,7 +482,7 @@ def markdown_tables(rows: list[dict[str, Any]]) -> str:
                 )
                 out.append(
                     f"| {lab.replace('_', '-')} | {s} | {mm(r_med)} / {mm(r_worst)} | "
-                    f"{num(w_med)} / {num(w_worst)} | {ident} | {stops[k]} of {counts[k]} | "
-                    f"{sat[k][0]:.0f} |"
+                    f"{mm(a_med)} / {mm(a_worst)} | {num(w_med)} / {num(w_worst)} | {ident} | "
+                    f"{stops[k]} of {counts[k]} | {sat[k][0]:.0f} |"
                 )
     return "\n".join(out) + "\n"
