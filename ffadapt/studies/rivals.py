@@ -416,7 +416,7 @@ def plot_study(rows: list[dict[str, Any]], path: Path) -> Path:
             ax.set_yscale("log")
             ax.set_xlabel("noise scale (x the servicer's levels)")
             ax.set_ylabel(unit)
-            ax.set_title(f"planned model: {p} (o median, x worst; a stop is off the chart)")
+            ax.set_title(f"planned: {p} (o median, x worst; stops off the chart)", fontsize=10)
             ax.grid(True, which="both", alpha=0.3)
         axes[i, 0].legend(fontsize=8)
     import io
