@@ -96,7 +96,7 @@ def test_gate_takes_the_estimate_where_informed_only():
         {"noise_model": "oracle"},
         {"noise_update_period": 1.5e-3},  # not a multiple of 1 ms
         {"linear_rows": "position"},
-        {"position_std": 0.0},
+        {"position_std": -1e-3},
         {"pose_delay": -1},
         {"pose_delay": 1.5},
         {"angular_std": -1.0},
@@ -154,3 +154,19 @@ def test_pose_delay_pairs_the_previous_pose_with_the_joints_of_now(practical, rn
     assert np.array_equal(used[:7], q1[:7]) and np.array_equal(used[7:], q2[7:])
     G0, G = rows.first_moment_rows(used)
     assert np.allclose(W0[:3], G0) and np.allclose(A[:3], G)
+
+
+def test_noise_free_sensors_build_every_identifier():
+    """Sensors scaled to zero noise give zero position and velocity noise: the identifiers
+    are still built (a relative floor keeps the rows' weights finite), as the study's x0 needs."""
+    from ffadapt.scenarios import get_scenario
+
+    sc = get_scenario("paper-noisy")
+    quiet = sc.replace(sensors=sc.sensors.scaled(0.0))
+    ctrl = quiet.make_controller("momentum_identification")
+    assert ctrl.identifier.settings.position_std == 0.0
+    first = quiet.make_controller("momentum_identification", linear_rows="first-moment")
+    q, v = momentum_state(quiet, np.random.default_rng(0))
+    quiet.regressor.update(q, v)
+    S = first.identifier.noise_covariance(q, first.identifier.initial_state())
+    assert np.all(np.linalg.eigvalsh(S) > 0)

@@ -138,8 +138,8 @@ class RLSSettings:
             angular rows are taken about the estimated centre of mass; the unknowns are
             ``[a; g0; L]`` (the linear momentum is taken as zero, the angular one is estimated
             whatever ``estimate_momentum``).
-        position_std: the end-effector position's noise [m], as white noise per sample of
-            the same power in the rows' band (first-moment rows' weight,
+        position_std: the end-effector position's noise [m] (>= 0), as white noise per sample
+            of the same power in the rows' band (first-moment rows' weight,
             ``(M position_std)^2`` per axis, ``M`` the estimated total mass).
         pose_delay: control periods by which the measured end-effector pose is delayed so
             that it refers to the instant of the joint readings (the sensors' latency).
@@ -203,8 +203,8 @@ class RLSSettings:
             raise ConfigError(f"noise_floor: {self.noise_floor!r} must be positive")
         if self.linear_rows not in LINEAR_ROWS:
             raise ConfigError(f"linear_rows: {self.linear_rows!r} is not one of {LINEAR_ROWS}")
-        if not (math.isfinite(self.position_std) and self.position_std > 0):
-            raise ConfigError(f"position_std: {self.position_std!r} m must be positive")
+        if not (math.isfinite(self.position_std) and self.position_std >= 0):
+            raise ConfigError(f"position_std: {self.position_std!r} m must be >= 0")
         if (isinstance(self.pose_delay, bool) or not isinstance(self.pose_delay, (int, np.integer))
                 or not 0 <= self.pose_delay <= 1000):  # fmt: skip
             raise ConfigError(f"pose_delay: {self.pose_delay!r} must be 0 to 1000 control periods")
@@ -353,6 +353,9 @@ class MomentumRLS:
         out = np.zeros((6, 6))
         out[:3, :3] = (mass * self.settings.position_std) ** 2 * np.eye(3)
         out[3:, 3:] = T @ S @ T.T + self.settings.angular_std**2 * np.eye(3)
+        # the relative floor of (R2), so that exact positions (0) still give a usable weight
+        scale = float(np.trace(out)) / 6.0
+        out[np.diag_indices(6)] += self.settings.noise_floor * scale if scale > 0 else 1.0
         return 0.5 * (out + out.T)
 
     def _rows(
