@@ -41,14 +41,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import brief, real, real_array
 from .adaptive import AdaptiveController
-from .estimation import DEFAULT_PRIOR_STD, information_update
+from .estimation import DEFAULT_PRIOR_STD, information_update, root_covariance
 from .filters import DifferentiatingFilter, check_filter
 from .gains import Gains
 from .identifying import DEFAULT_APPLY_PERIOD, DEFAULT_GATE_THRESHOLD, IdentifyingController
@@ -187,9 +186,7 @@ class DynamicsRLS:
 
     def covariance(self, state: np.ndarray) -> np.ndarray:
         """(p, p) the posterior covariance (physical units)."""
-        R = state[self._R].reshape(self.d, self.d)
-        Rinv = solve_triangular(R, np.eye(self.d)) * self.prior_std[:, None]
-        return Rinv @ Rinv.T
+        return root_covariance(state[self._R].reshape(self.d, self.d), self.prior_std)
 
     def step(
         self,

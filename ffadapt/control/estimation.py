@@ -389,10 +389,7 @@ class MomentumRLS:
 
     def covariance(self, state: np.ndarray) -> np.ndarray:
         """(d, d) the posterior covariance ``P = Omega^-1`` (physical units)."""
-        R = state[self._R].reshape(self.d, self.d)
-        Rinv = solve_triangular(R, np.eye(self.d))
-        Rinv *= self.prior_std[:, None]
-        return Rinv @ Rinv.T
+        return root_covariance(state[self._R].reshape(self.d, self.d), self.prior_std)
 
     # ------------------------------------------------------------------ one sample
     def step(
@@ -444,6 +441,12 @@ class MomentumRLS:
         new[self._r] = r_new
         new[self._x] = x_new
         return new
+
+
+def root_covariance(R: np.ndarray, prior_std: np.ndarray) -> np.ndarray:
+    """``P`` (physical units) from the square root ``R`` (``R^T R = D Omega D``, (R1))."""
+    Rinv = solve_triangular(R, np.eye(R.shape[0])) * prior_std[:, None]
+    return Rinv @ Rinv.T
 
 
 def information_update(
