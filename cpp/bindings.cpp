@@ -740,7 +740,10 @@ NB_MODULE(_core, m)
     .def_rw("gain_attitude", &ServicerSensors::gain_attitude)
     .def_rw("alpha", &ServicerSensors::alpha)
     .def_rw("beta", &ServicerSensors::beta)
-    .def_rw("sos", &ServicerSensors::sos, "(1, 6) the joint-rate filter's section.");
+    .def_rw("sos", &ServicerSensors::sos, "(1, 6) the joint rates' and the gyro's filter.")
+    .def_rw(
+      "zi_step", &ServicerSensors::zi_step,
+      "(1, 2) the filter's memory at rest under a unit input (scipy.signal.sosfilt_zi).");
 
   nb::class_<ServicerSensorModel, MeasurementModel>(
     m, "ServicerSensorModel",

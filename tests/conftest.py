@@ -7,6 +7,7 @@ and create their own Pinocchio ``Data`` where they need one.
 from __future__ import annotations
 
 import os
+import signal
 import sysconfig
 from pathlib import Path
 
@@ -28,6 +29,12 @@ PANDA_URDF_SUFFIX = "cmeel.prefix/share/example-robot-data/robots/panda_descript
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 settings.register_profile("dev", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+# Ctrl-C as a terminal delivers it: a suite started as a background job (`cmd &`, `nohup`)
+# inherits SIGINT ignored, which the commands it starts would inherit too; the Ctrl-C tests
+# are about Python's default handler, so the suite runs with it whatever started it
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 #: the panda chaser's end-effector: the tool centre point of the hand
 PANDA_EE = "panda_hand_tcp"
@@ -120,3 +127,29 @@ def rkmk4_step(
 def rk4_step():
     """The integrator step :func:`rkmk4_step` (a fixture so that test modules share it)."""
     return rkmk4_step
+
+
+def momentum_state(scenario, rng: np.random.Generator, h_world: np.ndarray | None = None):
+    """A random inverted-chain state whose world momentum (true model) is ``h_world`` (default 0).
+
+    Random configuration and joint rates; the end-effector twist solves the momentum
+    equation ``H_e xdot_e + H_em phidot = X(q) h`` (eq. 4 with the world-to-root map).
+    """
+    from ffadapt.dynamics.momentum import world_to_root_momentum_map
+
+    robot = scenario.robot
+    qb, vb = robot.random_state(rng, velocity_scale=0.1)
+    q, v = robot.to_inverted(qb, vb)
+    model = scenario.plant_model()
+    H = pin.crba(model, model.createData(), q)
+    L = np.zeros(6) if h_world is None else world_to_root_momentum_map(q[:7]) @ h_world
+    v[:6] = np.linalg.solve(H[:6, :6], L - H[:6, 6:] @ v[6:])
+    return q, v
+
+
+@pytest.fixture(scope="session")
+def practical():
+    """The ``practical`` scenario, built once (tests must not modify its robot or regressor)."""
+    from ffadapt.scenarios import get_scenario
+
+    return get_scenario("practical")

@@ -46,7 +46,7 @@ from ffadapt.cli import main
 from ffadapt.control import AdaptiveController, Measurement
 from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
 from ffadapt.scenarios import get_scenario, paper_scenario, practical_scenario, simulate
-from ffadapt.scenarios.catalog import PAPER_EXCITATION
+from ffadapt.scenarios.catalog import PAPER_EXCITATION, SCENARIOS
 from ffadapt.sim import ActuatorModel, RunSettings, SensorNoise, compiled, row_shapes
 from ffadapt.sim.navigation import ServicerSensors
 from ffadapt.studies.bench_cases import JointPD
@@ -134,14 +134,20 @@ def deviations(a, b) -> dict[str, float]:
     for key in ("ee_pose_measured", "phi_measured", "dphi_measured"):
         if key in arrays_a:
             out[key] = float(np.abs(arrays_a[key] - arrays_b[key]).max())
+    for key in ("a_identified", "momentum_estimate"):  # an identifier's, relative
+        if key in arrays_a:
+            x, y = arrays_a[key], arrays_b[key]
+            assert np.array_equal(np.isnan(x), np.isnan(y)), key
+            size = np.maximum(np.nan_to_num(np.abs(x)).max(axis=0), 1.0)
+            out[key] = float(np.nan_to_num(np.abs(x - y) / size).max())
     if "tau_commanded" in arrays_a:
         x, y = arrays_a["tau_commanded"], arrays_b["tau_commanded"]
         out["tau_commanded"] = float(np.abs(x - y).max() / max(np.abs(x).max(), 1e-12))
     return out
 
 
-def assert_runs_agree(sc, controller, **settings) -> dict[str, float]:
-    """Simulate on both backends; same rows, same stop, run files within the tolerances.
+def both_runs(sc, controller, **settings):
+    """Simulate on both backends; the same rows, stop, keys and derived arrays; the two runs.
 
     ``controller``: options of the scenario's own controller (a dict), or a function of the
     scenario that makes one (a new one per backend).
@@ -169,12 +175,30 @@ def assert_runs_agree(sc, controller, **settings) -> dict[str, float]:
     np.testing.assert_allclose(ra.clearance, rb.clearance, rtol=0, atol=1e-6)
     np.testing.assert_allclose(ra.excitation, rb.excitation, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(ra.ee_pose_des, rb.ee_pose_des, rtol=0, atol=1e-15)
+    return ra, rb
+
+
+#: the strict tolerances of the agreement, by deviations() key
+TOLERANCES = {"tau": RTOL_TAU, "tau_commanded": RTOL_TAU, "a_hat": RTOL_PARAM,
+              "a_identified": RTOL_PARAM, "momentum_estimate": RTOL_PARAM, "lyapunov": 1e-9,
+              **{k: ATOL_POSE for k in POSE_KEYS + MEASURED_KEYS}}  # fmt: skip
+
+
+def assert_runs_agree(sc, controller, **settings) -> dict[str, float]:
+    """Simulate on both backends; same rows, same stop, run files within the tolerances.
+
+    ``controller``: options of the scenario's own controller (a dict), or a function of the
+    scenario that makes one (a new one per backend).
+    """
+    ra, rb = both_runs(sc, controller, **settings)
     dev = deviations(ra, rb)
     poses = [k for k in dev if k in POSE_KEYS or k in MEASURED_KEYS]
     assert max(dev[k] for k in poses) <= ATOL_POSE, dev
     assert dev["tau"] <= RTOL_TAU and dev["a_hat"] <= RTOL_PARAM, dev
     assert dev.get("tau_commanded", 0.0) <= RTOL_TAU, dev
     assert dev["lyapunov"] <= 1e-9, dev
+    assert dev.get("a_identified", 0.0) <= RTOL_PARAM, dev
+    assert dev.get("momentum_estimate", 0.0) <= RTOL_PARAM, dev
     return dev
 
 
@@ -311,6 +335,47 @@ def test_python_controllers_with_servicer_sensors_agree(name) -> None:
     """``paper-noisy``'s sensing and saturation with each Python controller."""
     sc = get_scenario("paper-noisy")
     assert_runs_agree(sc, PYTHON_CONTROLLERS[name], duration=1.0)
+
+
+@pytest.mark.parametrize("name", ["paper-noisy", "paper-tumbling"])
+def test_acceleration_based_rival_agrees_with_its_estimator_rows(name) -> None:
+    """The acceleration-based rival on the compiled plant: its rows, the identifier's own
+    estimate included, as on the Python loop, within the strict tolerances."""
+    sc = get_scenario(name)
+    dev = assert_runs_agree(
+        sc, lambda s: s.make_controller("acceleration_based", s.control_rate), duration=1.0
+    )
+    assert "a_identified" in dev, dev
+
+
+@pytest.mark.parametrize("name", ["paper-noisy", "paper-tumbling"])
+@pytest.mark.parametrize("label", ["momentum_identification", "composite"])
+def test_momentum_rivals_agree_as_closely_as_the_python_loop_with_itself(name, label) -> None:
+    """The momentum identifier and the composite law on the compiled plant: the identifier's
+    estimate, the momentum estimate and the certified V (with its momentum part) recorded as
+    on the Python loop.
+
+    Both estimators amplify round-off: the Python loop started one ulp away on one joint
+    angle (about 1e-16 rad) differs from itself, within one second, by up to 6e-7 rad,
+    6e-2 of the largest torque and 2e-5 in the estimate (momentum identification on
+    ``paper-noisy``: least squares on noisy rows, an estimate gated by its posterior); the
+    two backends' plants differ by round-off too. So each deviation between the backends
+    must be within the strict tolerance or within 10 x the Python loop's own deviation
+    under that one-ulp start, whichever is larger (measured: 0.2 to 1.7 x).
+    """
+    sc = get_scenario(name)
+    make = lambda s: s.make_controller(label, s.control_rate)  # noqa: E731
+    ra, rb = both_runs(sc, make, duration=1.0)
+    phi0 = np.array(sc.phi0, dtype=float)
+    phi0[3] = np.nextafter(phi0[3], np.inf)  # [rad] one ulp
+    perturbed = simulate(sc.replace(phi0=phi0), controller=make(sc), backend="python", duration=1.0)
+    dev, own = deviations(ra, rb), deviations(ra, perturbed.run)
+    assert ("a_identified" in dev) == (
+        label == "momentum_identification" or name == "paper-tumbling"
+    )
+    for key, tolerance in TOLERANCES.items():
+        if key in dev:
+            assert dev[key] <= max(tolerance, 10.0 * own[key]), (key, dev, own)
 
 
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
@@ -576,15 +641,10 @@ def test_dense_and_non_uniform_gains_agree(practical, mode) -> None:
     assert_runs_agree(practical.replace(gains=gains), {}, duration=1.0, mode=mode)
 
 
-@pytest.mark.parametrize("name", ["paper", "practical", "practical-fast-adaptation",
-                                  "practical-sampled", "random-target", "paper-noisy",
-                                  "paper-excited"])  # fmt: skip
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_every_built_in_scenario_runs_compiled(name) -> None:
     """``auto`` takes the compiled loop for every scenario and every run of its comparison;
     ``compiled`` refuses none."""
-    from ffadapt.scenarios.catalog import SCENARIOS
-
-    assert name in SCENARIOS and len(SCENARIOS) == 7, sorted(SCENARIOS)
     sc = get_scenario(name)
     for label in sc.runs:
         ctrl = sc.make_controller(label, sc.control_rate)

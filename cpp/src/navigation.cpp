@@ -35,6 +35,7 @@ namespace ffadapt
     if (!kinematics_.hasBaseChain())
       throw std::invalid_argument("the servicer's sensors need the plant's base-rooted chain");
     checkShape(s_.sos.rows(), s_.sos.cols(), 1, 6, "sos");
+    checkShape(s_.zi_step.rows(), s_.zi_step.cols(), 1, 2, "zi_step");
     if (s_.frame_every < 1 || s_.frame_latency < 0 || s_.latency < 0 || !(s_.dt > 0.0))
       throw std::invalid_argument(
         "frame_every, frame_latency, latency and dt must be positive (or zero latencies)");
@@ -43,10 +44,10 @@ namespace ffadapt
     v_.setZero();
     R_.setIdentity();
     phi_prev_.setZero(n);
-    diff_.setZero(n);
-    dphi_.setZero(n);
-    zi0_.setZero(n);
-    zi1_.setZero(n);
+    x_.setZero(n + 3);
+    rates_.setZero(n + 3);
+    zi0_.setZero(n + 3);
+    zi1_.setZero(n + 3);
     q_b_.setZero(7 + n);
     v_b_.setZero(6 + n);
     q_base_.setZero(7 + n);
@@ -122,27 +123,33 @@ namespace ffadapt
     const double dt = s.dt;
     sample(q, v);
     const Raw & raw = raw_.front(); // sampled `latency` periods ago (the first, until then)
-    // joint rates: the encoder angles differenced and low-passed (scipy.signal.sosfilt's
-    // direct form II transposed, one section)
+    // joint rates: the encoder angles differenced and low-passed, the gyro through the same
+    // filter (scipy.signal.sosfilt's transposed direct form II, one section, n + 3 channels)
     if (have_prev_)
-      diff_ = (raw.phi - phi_prev_) / dt;
-    else
-      diff_.setZero();
+      x_.head(n) = (raw.phi - phi_prev_) / dt;
+    else // at rest under the first readings
+    {
+      x_.head(n).setZero();
+      zi0_.tail<3>() = s.zi_step(0, 0) * raw.gyro;
+      zi1_.tail<3>() = s.zi_step(0, 1) * raw.gyro;
+    }
+    x_.tail<3>() = raw.gyro;
     phi_prev_ = raw.phi;
     have_prev_ = true;
     const auto sos = s.sos.row(0);
-    for (int i = 0; i < n; ++i)
+    for (int i = 0; i < n + 3; ++i)
     {
-      const double x = diff_[i];
+      const double x = x_[i];
       const double y = sos[0] * x + zi0_[i];
       zi0_[i] = sos[1] * x - sos[4] * y + zi1_[i];
       zi1_[i] = sos[2] * x - sos[5] * y;
-      dphi_[i] = y;
+      rates_[i] = y;
     }
+    const auto dphi = rates_.head(n);
     // end-effector angular velocity (LOCAL) from the base's through the arm's kinematics
     q_base_.tail(n) = raw.phi;
-    v_base_.segment<3>(3) = raw.gyro;
-    v_base_.tail(n) = dphi_;
+    v_base_.segment<3>(3) = rates_.tail<3>();
+    v_base_.tail(n) = dphi;
     kinematics_.endEffectorTwist(q_base_, v_base_, v_ee_);
     const Vector3d omega = v_ee_.tail<3>();
     // propagate from the last sample (the first starts at the first frame), then correct
@@ -159,12 +166,21 @@ namespace ffadapt
     {
       const Frame f = frames_.front();
       frames_.pop_front();
-      const long back = k_ - f.k; // samples since the frame was taken
-      const long index = std::max(0L, long(history_.size()) - 1 - back);
-      const Estimate then = history_[size_t(index)];
+      // samples since the frame was taken (at most the history's depth)
+      const long back = std::min(k_ - f.k, long(history_.size()) - 1);
+      const Estimate then = history_[size_t(long(history_.size()) - 1 - back)];
       const Vector3d r = f.position - then.p;
-      p_ = p_ + s.alpha * r;
-      v_ = v_ + s.beta * r;
+      const Vector3d dp = s.alpha * r, dv = s.beta * r;
+      // the correction made at the frame's instant, carried to every later estimate of the
+      // history and to now (exact for the tracker's constant-velocity model)
+      for (long j = 0; j <= back; ++j)
+      {
+        const double since = double(back - j) * dt; // from the frame to history entry -1 - j
+        Estimate & e = history_[size_t(long(history_.size()) - 1 - j)];
+        e.p = e.p + dp + since * dv;
+      }
+      p_ = p_ + dp + (double(back) * dt) * dv;
+      v_ = v_ + dv;
       const Matrix3d delta = then.R.transpose() * f.rotation;
       R_ = R_ * pinocchio::exp3(Vector3d(s.gain_attitude * pinocchio::log3(delta)));
       history_.back().p = p_;
@@ -180,7 +196,7 @@ namespace ffadapt
     out.q.tail(n) = -raw.phi.reverse();
     out.v.head<3>() = R_.transpose() * v_;
     out.v.segment<3>(3) = omega;
-    out.v.tail(n) = -dphi_.reverse();
+    out.v.tail(n) = -dphi.reverse();
   }
 
 } // namespace ffadapt

@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import secrets
 import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
@@ -27,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import RunFileError
+from ..exceptions import OutputError, RunFileError
+from ..outputs import replacing
 from ..sim.schema import BY_NAME, GROUPS, NUM_PARAMS, SCHEMA
+from ..validation import input_problem, load_json
 
 
 def resolve_params(shape: tuple[int | str, ...]) -> tuple[int | str, ...]:
@@ -122,6 +123,8 @@ class Run:
     phi_measured: np.ndarray | None = None
     dphi_measured: np.ndarray | None = None
     tau_commanded: np.ndarray | None = None
+    a_identified: np.ndarray | None = None
+    momentum_estimate: np.ndarray | None = None
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: object = "<run>") -> Run:
@@ -196,7 +199,9 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
         The path written.
 
     Raises:
-        RunFileError: the data does not validate (nothing is written), or the write failed.
+        RunFileError: the data does not validate (nothing is written), the write failed
+            (nothing is replaced), or ``path`` holds something other than a regular file
+            (a device, a FIFO: only regular files are replaced).
     """
     if not isinstance(path, (str, os.PathLike)):
         raise RunFileError("<run>", f"expected a path, got {type(path).__name__}")
@@ -208,15 +213,11 @@ def save_run(path: str | os.PathLike[str], run: Run | Mapping[str, Any]) -> Path
     arrays = {key: valid[key] for key in (*KEYS, *OPTIONAL_KEYS) if key in valid}
     del arrays["metadata"]
     arrays["metadata"] = np.array(json.dumps(valid["metadata"]))
-    # same folder, so that os.replace is an atomic rename; mode "xb" honours the umask
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
     try:
-        with open(tmp, "xb") as f:
+        with replacing(path) as tmp, open(tmp, "xb") as f:  # "xb": new, honours the umask
             np.savez(f, **arrays)  # a file object: savez does not append ".npz"
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise RunFileError(path, f"cannot write: {e.strerror or e}") from e
+    except OutputError as e:  # a full disk, a file-size limit, a FIFO where the file goes
+        raise RunFileError(path, e.problem) from e
     return path
 
 
@@ -230,8 +231,9 @@ def load_run(path: str | os.PathLike[str]) -> Run:
     if not isinstance(path, (str, os.PathLike)):
         raise RunFileError("<run>", f"expected a path, got {type(path).__name__}")
     path = Path(path)
-    if not path.is_file():
-        raise RunFileError(path, "no such file" if not path.exists() else "not a file")
+    problem = input_problem(path)
+    if problem is not None:  # missing, a directory, a FIFO or device (never opened)
+        raise RunFileError(path, problem.replace("not a regular file", "not a file"))
     _check_headers(path)
     try:
         npz = np.load(path, allow_pickle=False)
@@ -255,8 +257,9 @@ def _check_headers(path: Path) -> None:
     """Refuse a file whose archive or ``.npy`` headers are unfit, before any array is read.
 
     Refused: a file that is not a zip archive, or whose members' ``.npy`` headers declare
-    Python objects or more data than the member holds or than :data:`MAX_RUN_BYTES` in all
-    (a lying header would otherwise allocate it).
+    Python objects, more data than the member holds, or more than :data:`MAX_RUN_BYTES` in
+    all once read (numbers counted as the float64 they become: a compressed member of a
+    small file may hold gigabytes of float16).
     """
     if not zipfile.is_zipfile(path):
         with open(path, "rb") as f:
@@ -289,13 +292,18 @@ def _check_headers(path: Path) -> None:
                         path, f"key {key!r} cannot be read without pickle: it holds Python objects"
                     )
                 nbytes = math.prod(shape) * dtype.itemsize
+                # what it becomes once read: every number key is converted to float64 (a
+                # 3.9 MB archive of a compressed 4 GB float16 array asked for 15 GiB)
+                loaded = math.prod(shape) * (
+                    max(dtype.itemsize, 8) if dtype.kind in "biufc" else dtype.itemsize
+                )
                 if nbytes > info.file_size - header:
                     raise RunFileError(
                         path,
                         f"key {key!r} declares shape {shape} of {dtype} ({nbytes} bytes) but "
                         f"holds {info.file_size - header} bytes",
                     )
-                total += nbytes
+                total += loaded
                 if total > MAX_RUN_BYTES:
                     raise RunFileError(
                         path, f"declares more than {MAX_RUN_BYTES} bytes of arrays; refused"
@@ -387,7 +395,10 @@ def _raiser(source: str) -> Callable[[str], RunFileError]:
 
 def _check_metadata(raw: Any, fail: Callable[[str], RunFileError]) -> dict[str, Any]:
     if isinstance(raw, Mapping):
-        meta = json.loads(_dump_json(dict(raw), fail))  # what the file will hold
+        try:
+            meta = load_json(_dump_json(dict(raw), fail))  # what the file will hold
+        except ValueError as e:
+            raise fail(f"metadata cannot be written as JSON: {e}") from e
     else:
         a = np.asarray(raw)
         if a.shape != () or a.dtype.kind != "U":
@@ -396,8 +407,8 @@ def _check_metadata(raw: Any, fail: Callable[[str], RunFileError]) -> dict[str, 
                 "expected a 0-d unicode str array holding JSON"
             )
         try:
-            meta = json.loads(str(a))
-        except json.JSONDecodeError as e:
+            meta = load_json(str(a))
+        except ValueError as e:  # not JSON, or nested too deep (it raised RecursionError)
             raise fail(f"key 'metadata' is not valid JSON: {e}") from e
     if not isinstance(meta, dict):
         raise fail(f"key 'metadata' holds a JSON {type(meta).__name__}, expected an object")
@@ -445,3 +456,5 @@ def _dump_json(meta: dict[str, Any], fail: Callable[[str], RunFileError]) -> str
         return json.dumps(meta, default=json_default, allow_nan=False)
     except (TypeError, ValueError) as e:
         raise fail(f"metadata cannot be written as JSON: {e}") from e
+    except RecursionError as e:  # nested too deep (or a dict that holds itself)
+        raise fail("metadata cannot be written as JSON: nested too deeply") from e

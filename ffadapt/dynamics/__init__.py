@@ -6,6 +6,8 @@ Imports only :mod:`ffadapt.robot` and the foundation.
 """  # noqa: D205
 
 from .compiled import CompiledDynamics, CompiledRegressor
+from .consistency import is_consistent, project_consistent, pseudo_inertia
+from .momentum import MomentumRegressor, root_to_world_momentum_map, world_to_root_momentum_map
 from .orientation import orientation_error, orientation_error_rate, quaternion_rate
 from .parameters import (
     BODY_PARAMETER_NAMES,
@@ -30,17 +32,23 @@ __all__ = [
     "CompiledDynamics",
     "CompiledRegressor",
     "Dynamics",
+    "MomentumRegressor",
     "Regressor",
     "UncertainBody",
     "center_of_mass",
     "compute_dynamics",
     "dynamic_to_physical",
     "gamma_inv_from_paper",
+    "is_consistent",
     "is_physical",
     "kinetic_energy",
     "orientation_error",
     "orientation_error_rate",
     "physical_to_dynamic",
+    "project_consistent",
+    "pseudo_inertia",
     "quaternion_rate",
+    "root_to_world_momentum_map",
     "spatial_momentum_world",
+    "world_to_root_momentum_map",
 ]

@@ -54,7 +54,16 @@ from ..exceptions import BackendUnavailable, ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import check_type
 from .actuators import ActuatorModel
-from .loop import _Stop, call_controller, check_sensing
+from .loop import (
+    _Stop,
+    call_controller,
+    check_sensing,
+    checked_estimate,
+    checked_hook,
+    checked_weight,
+    identifies,
+    parameter_error,
+)
 from .navigation import ServicerSensorModel, ServicerSensors
 from .noise import NoiseStream
 from .schema import row_shapes
@@ -77,8 +86,6 @@ BACKENDS = ("auto", "compiled", "python")
 
 #: how to get the compiled core, for the error where it is missing
 BUILD_HINT = _native.BUILD_HINT
-
-
 
 
 def is_available() -> bool:
@@ -265,6 +272,7 @@ def sensor_model(
     for name in ("dt", "frame_every", "frame_latency", "gain_attitude", "alpha", "beta"):
         setattr(s, name, getattr(servicer, name))
     s.sos = np.asarray(servicer.sos, dtype=float)
+    s.zi_step = np.asarray(servicer.zi_step, dtype=float)
     return _core.ServicerSensorModel(plant, s, NoiseStream(seed, 12 + n))
 
 
@@ -355,6 +363,18 @@ class PythonControl:
         )
         self.state_buffer = np.zeros(0)
         self.state = _read_only(self.state_buffer)
+        #: the estimate's size in the run (the probe of the simulator), None until known
+        self.p: int | None = None
+        #: whether the rows also get the estimator group (the identifier's estimate and the
+        #: momentum estimate, kept here a row at a time: the core records neither)
+        self.identifies = False
+        self.identified: list[np.ndarray] = []
+        self.momentum: list[np.ndarray] = []
+        #: the true parameters and world momentum (for the certified V's parameter term, a
+        #: row at a time: the core adds only the kinetic term), None without them
+        self.a_true: np.ndarray | None = None
+        self.h_true = np.zeros(6)
+        self.parameter_terms: list[float] = []
 
     def _at(self, t: float) -> Measurement:
         """The run's measurement, taken at ``t`` (the one frozen dataclass of the run)."""
@@ -372,6 +392,7 @@ class PythonControl:
             )
         self.state_buffer = x.copy()
         self.state = _read_only(self.state_buffer)
+        self.identified, self.momentum, self.parameter_terms = [], [], []
         return x
 
     def compute(
@@ -389,9 +410,53 @@ class PythonControl:
         )
 
     def estimate(self, t: float) -> np.ndarray | None:
-        """``parameter_estimate`` of the state in the buffer (for the row at ``t``)."""
-        a_hat = self.controller.parameter_estimate(self.state)
-        return None if a_hat is None else np.asarray(a_hat, dtype=float)
+        """``parameter_estimate`` of the state in the buffer (for the row at ``t``), checked.
+
+        The core asks for it once per row. The row's other hooks are asked here too, in the
+        Python loop's order, and kept: the momentum estimate and, with the estimator group,
+        the identifier's estimate; the weight of the certified V, whose parameter term
+        ``1/2 x̃^T W x̃`` (NaN where there is none) completes the core's kinetic term.
+        """
+        a_hat = checked_estimate(self.controller, self.state, t, self.p)
+        h_hat = checked_hook(self.controller, "momentum_estimate", self.state, t, 6)
+        if self.identifies and self.p:
+            a_id = checked_hook(self.controller, "identified_estimate", self.state, t, self.p)
+            self.identified.append(np.full(self.p, np.nan) if a_id is None else a_id)
+            self.momentum.append(np.full(6, np.nan) if h_hat is None else h_hat)
+        term = np.nan
+        a_true = self.a_true
+        if a_true is not None and a_hat is not None and a_hat.shape == a_true.shape:
+            W = checked_weight(self.controller, self.state, t, a_true.size)
+            if W is not None:
+                error = parameter_error(W, a_true, a_hat, self.h_true, h_hat)
+                term = float(0.5 * error @ W @ error)
+        self.parameter_terms.append(term)
+        return a_hat
+
+    def with_parameter_term(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Both Lyapunov columns of the core (kinetic terms) plus the rows' parameter terms."""
+        rows = len(arrays["t"])
+        terms = np.full(rows, np.nan)
+        kept = np.array(self.parameter_terms[:rows], dtype=float)
+        terms[: kept.size] = kept
+        out = dict(arrays)
+        for key in ("lyapunov", "lyapunov_paper"):
+            column = np.asarray(arrays[key], dtype=float) + terms
+            column[~np.isfinite(column)] = np.nan  # a run file holds no infinity
+            out[key] = column
+        return out
+
+    def estimator_rows(self, rows: int) -> dict[str, np.ndarray]:
+        """The estimator group's arrays of the run's ``rows`` rows (NaN where none was asked)."""
+        out = {}
+        for key, kept, size in (("a_identified", self.identified, self.p or 0),
+                                ("momentum_estimate", self.momentum, 6)):  # fmt: skip
+            a = np.full((rows, size), np.nan)
+            if kept:
+                got = np.array(kept[:rows])
+                a[: len(got)] = got
+            out[key] = a
+        return out
 
 
 # --------------------------------------------------------------------------- the closed loop
@@ -445,8 +510,12 @@ class CompiledSimulator:
         self.groups = ("sensors",) * (sensors is not None) + ("actuators",) * (
             actuators is not None
         )
+        #: whether the run file gets the estimator group (a Python controller's, which the
+        #: glue records: the core does not)
+        self.estimator = type(controller) is not AdaptiveController and identifies(controller)
         servicer = isinstance(sensors, ServicerSensors)
         self._plant = make_plant(robot, plant_model, base_chain=servicer)
+        self._plant_model = plant_model
         self._circle = make_trajectory(circle)
         #: the core's sensor model and actuators of the run (None where there are none)
         self.core_sensors = None
@@ -469,7 +538,8 @@ class CompiledSimulator:
     @property
     def keys(self) -> dict[str, tuple[int, ...]]:
         """The run-file keys the loop records, with their per-row shapes."""
-        return row_shapes(self.robot.n, self.groups, self._parameter_count())
+        groups = self.groups + ("estimator",) * self.estimator
+        return row_shapes(self.robot.n, groups, self._parameter_count())
 
     def _parameter_count(self) -> int:
         """Entries of the controller's estimate (0 for none).
@@ -495,10 +565,17 @@ class CompiledSimulator:
         if controller is None:
             controller = _core.PythonController(self._glue, 7 + self.robot.n, 6 + self.robot.n, p)
             self.core_controller = controller
+        if self._glue is not None:
+            self._glue.p = p
+            self._glue.identifies = self.estimator
         Gamma, a_true = None, None
-        gains = getattr(self.controller, "gains", None)
-        if gains is not None and self.a_true is not None and p == len(self.a_true):
-            Gamma, a_true = np.asarray(gains.Gamma), self.a_true
+        if self.a_true is not None and p == len(self.a_true):
+            a_true = self.a_true
+            if self._glue is None:  # the paper's: V with Γ, in the core
+                Gamma = np.asarray(cast(AdaptiveController, self.controller).gains.Gamma)
+            else:  # the core's kinetic term; the glue adds the parameter term row by row
+                Gamma = np.zeros((p, p))
+                self._glue.a_true = self.a_true
         self._core = _core.Simulator(
             self._plant,
             controller,
@@ -544,6 +621,11 @@ class CompiledSimulator:
             def callback(done: int) -> None:
                 bar.update(done // substeps - bar.n)
 
+        if self._glue is not None:  # the world momentum of the start, as the Python loop's
+            from .recording import world_momentum
+
+            data = self._plant_model.createData()
+            self._glue.h_true = world_momentum(self._plant_model, data, q, v)
         try:
             if self.builtin:
                 sim = self._core_simulator(self._parameter_count())
@@ -555,8 +637,14 @@ class CompiledSimulator:
         finally:
             if bar is not None:
                 bar.close()
+        arrays = out.arrays
+        if self._glue is not None:
+            if self.estimator:
+                arrays = {**arrays, **self._glue.estimator_rows(len(arrays["t"]))}
+            if self._glue.a_true is not None:
+                arrays = self._glue.with_parameter_term(arrays)
         result = SimulationResult(
-            arrays=out.arrays,
+            arrays=arrays,
             complete=out.complete,
             message=out.message,
             stop_reason=out.stop_reason,

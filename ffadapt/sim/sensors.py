@@ -51,6 +51,7 @@ latency                           1 period    one control period between samplin
 from __future__ import annotations
 
 import abc
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, fields, replace
@@ -62,6 +63,7 @@ import pinocchio as pin
 from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
+from ..validation import brief, real, whole
 from .noise import NoiseStream
 
 
@@ -117,6 +119,33 @@ class Sensors(abc.ABC):
     def to_dict(self) -> dict[str, float | int | str]:
         """The settings by name, for run-file metadata (``"model"`` names the model)."""
 
+    def velocity_noise_std(
+        self, robot: FreeFloatingRobot, control_period: float, band: float = 1.0
+    ) -> np.ndarray:
+        """(6+n,) the measured velocity's noise, as white noise of the same power in ``band``.
+
+        End-effector linear [m/s] (x3) and angular [rad/s] (x3) velocity, joint rates
+        [rad/s] (xn), of the inverted chain's measurement. Estimators that weigh their rows
+        with a white-noise model need this: a noise coloured by the sensors' filters (a
+        velocity tracked from positions has little power at low frequencies, a gyro's bias
+        walk much) is worth, below ``band`` [Hz], white noise of standard deviation
+        ``sqrt(fs PSD / 2)`` (``PSD`` its one-sided density in the band, ``fs`` the control
+        rate). Calibrated as on a bench: the robot at rest at mid-range, 16 s of
+        measurements (the first second left out), Welch's estimate of the density
+        (``scipy.signal.welch``); deterministic (seed 0).
+        """
+        return _calibrated_noise(self, robot, float(control_period), float(band))[1]
+
+    def position_noise_std(
+        self, robot: FreeFloatingRobot, control_period: float, band: float = 1.0
+    ) -> np.ndarray:
+        """(3,) the measured end-effector position's noise [m], as :meth:`velocity_noise_std`.
+
+        White noise per sample of the same power below ``band`` [Hz], from the same bench
+        calibration (the robot at rest, so no lag of a tracking filter enters).
+        """
+        return _calibrated_noise(self, robot, float(control_period), float(band))[0]
+
 
 @dataclass(frozen=True)
 class SensorNoise(Sensors):
@@ -156,15 +185,19 @@ class SensorNoise(Sensors):
         """
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"sensor {f.name} = {value!r}: expected a number")
-            if not (math.isfinite(value) and value >= 0):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, np.integer, np.floating)
+            ):
+                raise ConfigError(f"sensor {f.name} = {brief(value)}: expected a number")
+            if not (math.isfinite(real(value, f"sensor {f.name}")) and value >= 0):
                 raise ConfigError(f"sensor {f.name} = {value!r}: expected a finite number >= 0")
+            if f.name not in ("encoder_counts", "latency"):
+                object.__setattr__(self, f.name, float(value))
         for name in ("encoder_counts", "latency"):
             value = getattr(self, name)
             if value != int(value):
                 raise ConfigError(f"sensor {name} = {value!r}: expected a whole number")
-            object.__setattr__(self, name, int(value))
+            object.__setattr__(self, name, whole(value, f"sensor {name}", floats=True, high=2**62))
         if self.latency > 1000:
             raise ConfigError(f"sensor latency = {self.latency} control periods: at most 1000")
 
@@ -205,6 +238,18 @@ class SensorNoise(Sensors):
     def model(self, robot: FreeFloatingRobot, control_period: float, seed: int = 0) -> SensorModel:
         """The sensor model of one run (:class:`SensorModel`)."""
         return SensorModel(robot, self, control_period, seed)
+
+    def velocity_noise_std(
+        self, robot: FreeFloatingRobot, control_period: float, band: float = 1.0
+    ) -> np.ndarray:
+        """(6+n,) the white velocity noise levels themselves (the bias walks left out)."""
+        return np.concatenate(
+            [
+                np.full(3, self.ee_linear_velocity),
+                np.full(3, self.ee_angular_velocity),
+                np.full(robot.n, self.joint_rate),
+            ]
+        )
 
 
 class SensorModel:
@@ -286,3 +331,36 @@ class SensorModel:
         q_m = np.concatenate([pose, robot.phi_to_inverted(phi)])
         v_m = np.concatenate([twist, robot.phi_to_inverted(dphi)])
         return Measurement(t, q_m, v_m)
+
+
+@functools.lru_cache(maxsize=32)
+def _calibrated_noise(
+    sensors: Sensors, robot: FreeFloatingRobot, control_period: float, band: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector position (3,) and velocity (6+n,) noise of :meth:`Sensors.velocity_noise_std`.
+
+    Cached: one calibration per sensors, robot, rate and band.
+    """
+    from scipy import signal  # only where a calibration runs
+
+    if not (math.isfinite(band) and 0 < band < 0.5 / control_period):
+        raise ConfigError(f"band {band!r} Hz: expected a positive number below Nyquist")
+    lo, hi = robot.limits.lower, robot.limits.upper
+    phi = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    q, _ = robot.to_inverted(robot.base_configuration(np.r_[0, 0, 0, 0, 0, 0, 1.0], phi))
+    v = np.zeros(6 + robot.n)
+    model = sensors.model(robot, control_period, 0)
+    skip, samples = round(1.0 / control_period), round(16.0 / control_period)
+    errors = np.empty((samples, 3 + v.size))
+    for k in range(skip + samples):
+        m = model.measure(k * control_period, q, v)
+        if k >= skip:
+            errors[k - skip, :3] = m.q[:3] - q[:3]
+            errors[k - skip, 3:] = m.v
+    fs = 1.0 / control_period
+    f, psd = signal.welch(errors, fs=fs, axis=0, nperseg=min(samples, 2**13))
+    in_band = (f > 0) & (f <= band)
+    out = np.sqrt(0.5 * fs * psd[in_band].mean(axis=0))
+    out.setflags(write=False)
+    position, velocity = out[:3], out[3:]
+    return position, velocity

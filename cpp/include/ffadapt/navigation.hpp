@@ -31,8 +31,12 @@ namespace ffadapt
     int frame_latency = 0;          ///< control periods from a frame's exposure to its use
     double gain_attitude = 0.0;     ///< the attitude's correction per frame
     double alpha = 0.0, beta = 0.0; ///< the α-β tracker's gains [-, 1/s]
-    /// (1, 6) the joint-rate filter (b0 b1 b2 a0 a1 a2, a0 = 1), scipy.signal.butter's sos
+    /// (1, 6) the joint rates' and the gyro's filter (b0 b1 b2 a0 a1 a2, a0 = 1),
+    /// scipy.signal.butter's sos
     RowMatrixXd sos;
+    /// (1, 2) the filter's memory at rest under a unit input (scipy.signal.sosfilt_zi): the
+    /// gyro's channels start there, times the first reading
+    RowMatrixXd zi_step;
   };
 
   ///
@@ -88,7 +92,7 @@ namespace ffadapt
     bool started_, have_prev_;
     Vector3d bias_, p_, v_;
     Matrix3d R_;
-    VectorXd phi_prev_, diff_, dphi_, zi0_, zi1_, q_b_, v_b_, q_base_, v_base_, v_ee_;
+    VectorXd phi_prev_, x_, rates_, zi0_, zi1_, q_b_, v_b_, q_base_, v_base_, v_ee_;
     Ring<Raw> raw_;
     Ring<Frame> frames_;
     Ring<Estimate> history_;

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..._paths import package_file
 from ...exceptions import ConfigError
+from ...validation import brief, check_path, input_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -247,9 +248,15 @@ def _finite_number(value: object, key: str) -> float:
 
     Booleans are not numbers here.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key} = {brief(value)}, expected a finite number")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer of 400 digits
+        raise ConfigError(f"{key} = {brief(value, 30)}, expected a finite number") from None
+    if not math.isfinite(number):
         raise ConfigError(f"{key} = {value!r}, expected a finite number")
-    return float(value)
+    return number
 
 
 def _check_keys(table: Mapping[str, object], allowed: Sequence[str], where: str) -> None:
@@ -273,8 +280,9 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    if path.exists() and not path.is_file():  # a directory, or a FIFO that would block
-        raise ConfigError(f"{path}: not a regular file")
+    problem = input_problem(path)
+    if problem is not None and problem != "no such file":  # a FIFO would block, and so on
+        raise ConfigError(f"{path}: {problem}")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -282,6 +290,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: no such configuration file") from e
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"{path}: cannot read TOML: {e}") from e
+    except RecursionError as e:  # arrays or tables nested beyond the parser's stack
+        raise ConfigError(f"{path}: cannot read TOML: nested too deeply") from e
 
 
 def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> SweepConfig:
@@ -405,6 +415,7 @@ def load_config(
     data = _read_toml(DEFAULT_CONFIG_PATH)
     source = str(DEFAULT_CONFIG_PATH)
     if path is not None:
+        check_path(path, "--config")
         user = _read_toml(Path(path))
         source = str(path)
         bad = [k for k, v in user.items() if k in data and not isinstance(v, Mapping)]
@@ -414,12 +425,22 @@ def load_config(
     # the overrides come from the command line: checked here, so that an error names them
     # and not the configuration file
     if seed is not None:
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        if (
+            isinstance(seed, (bool, np.bool_))
+            or not isinstance(seed, (int, np.integer))
+            or seed < 0
+        ):
             raise ConfigError(f"--seed {seed!r}: expected an integer >= 0")
-        data["sweep"]["seed"] = seed
+        data["sweep"]["seed"] = int(seed)
     if duration is not None:
-        if isinstance(duration, bool) or not isinstance(duration, (int, float)):
+        if isinstance(duration, (bool, np.bool_)) or not isinstance(
+            duration, (int, float, np.integer, np.floating)
+        ):
             raise ConfigError(f"--duration {duration!r}: expected a number of seconds")
+        try:
+            duration = float(duration)
+        except OverflowError:  # an integer of 400 digits from Python
+            duration = math.inf
         if not (math.isfinite(duration) and duration > 0):
             raise ConfigError(f"--duration {duration!r}: must be a positive number of seconds")
         data["sweep"]["duration"] = float(duration)
