@@ -322,7 +322,8 @@ namespace ffadapt
     /// A writable row-major float64 matrix that the Python side allocated.
     typedef nb::ndarray<double, nb::ndim<2>, nb::c_contig, nb::device::cpu> Buffer2;
 
-    Buffer2 buffer2(const nb::dict & buffers, const char * name, Eigen::Index rows, Eigen::Index cols)
+    Buffer2
+    buffer2(const nb::dict & buffers, const char * name, Eigen::Index rows, Eigen::Index cols)
     {
       if (!buffers.contains(name))
         throw std::invalid_argument(std::string("buffers: no ") + name);

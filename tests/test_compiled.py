@@ -688,14 +688,15 @@ def test_models_the_core_lacks_are_refused_and_auto_falls_back(practical) -> Non
 
 
 def test_cli_runs_paper_noisy_compiled(tmp_path: Path) -> None:
-    """``ffadapt simulate --scenario paper-noisy --backend compiled``: its three runs
-    (the acceleration-based one a Python controller on the compiled plant)."""
+    """``ffadapt simulate --scenario paper-noisy --backend compiled``: its five runs (the
+    rivals Python controllers on the compiled plant)."""
     out = tmp_path / "noisy"
     assert main(["simulate", "--scenario", "paper-noisy", "--backend", "compiled",
                  "--duration", "0.05", "--out", str(out), "--quiet"]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     assert summary["settings"]["backend"] == "compiled"
-    assert sorted(summary["runs"]) == ["acceleration_based", "adaptive", "non_adaptive"]
+    assert sorted(summary["runs"]) == ["acceleration_based", "adaptive", "composite",
+                                       "momentum_identification", "non_adaptive"]  # fmt: skip
 
 
 def test_unknown_backend_is_refused(practical) -> None:

@@ -177,18 +177,16 @@ class Writer(JointPD):
 
 
 def test_a_python_controller_cannot_write_into_the_plant(practical) -> None:
-    """Its inputs are read-only views on the compiled plant: the write raises, which stops the
-    run as a controller error; the state recorded is the plant's own."""
-    res = simulate(practical, controller=Writer(practical.robot, practical.phi0), duration=0.1,
-                   backend="compiled")  # fmt: skip
-    assert res.stop_reason == "controller_error"
-    assert res.message == (
-        "controller error at t = 0.05 s: ValueError: assignment destination is read-only"
-    )
-    pd = simulate(practical, controller=JointPD(practical.robot, practical.phi0), duration=0.1,
-                  backend="compiled")  # fmt: skip
-    k = res.run.num_samples
-    np.testing.assert_array_equal(res.run.phi, pd.run.phi[:k])
+    """It gets copies on both loops: what it writes into its inputs changes its own torque
+    only, never the plant's state, the other stages' inputs or the record, and both loops
+    run it alike (round-off)."""
+    runs = [simulate(practical, controller=Writer(practical.robot, practical.phi0),
+                     duration=0.1, backend=backend).run
+            for backend in ("python", "compiled")]  # fmt: skip
+    a, b = runs
+    assert a.num_samples == b.num_samples == 11
+    np.testing.assert_allclose(a.phi, b.phi, rtol=0, atol=1e-12)
+    assert np.abs(a.phi[-1]).min() > 1e-3  # the zeros it wrote reached no record
 
 
 class Exits(JointPD):

@@ -15,8 +15,7 @@ namespace ffadapt
 {
   namespace
   {
-    void checkState(
-      const Eigen::Ref<const VectorXd> & x, Eigen::Index size, const char * name)
+    void checkState(const Eigen::Ref<const VectorXd> & x, Eigen::Index size, const char * name)
     {
       if (x.size() != size)
         throw StateError(
@@ -39,7 +38,8 @@ namespace ffadapt
     base_frame_ = model_.getFrameId(base_frame);
     if (!base_offset.allFinite())
       throw std::invalid_argument("base_offset: non-finite entry");
-    const pinocchio::SE3 offset(base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
+    const pinocchio::SE3 offset(
+      base_offset.topLeftCorner<3, 3>(), base_offset.topRightCorner<3, 1>());
     offset_inv_action_ = offset.inverse().toActionMatrix();
     const int nv = model_.nv, n = nv - 6;
     H.setZero(nv, nv);

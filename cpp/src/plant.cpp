@@ -133,7 +133,8 @@ namespace ffadapt
     A += 0.5 * pinocchio::skew(w);
     // the upper right block B = C A
     const double wTp = w.dot(p);
-    const Vector3d v3 = (beta_dot_over_theta * wTp) * w - (t2 * beta_dot_over_theta + 2.0 * beta) * p;
+    const Vector3d v3 =
+      (beta_dot_over_theta * wTp) * w - (t2 * beta_dot_over_theta + 2.0 * beta) * p;
     Matrix3d C = v3 * w.transpose();
     C.noalias() += beta * w * p.transpose();
     C.diagonal().array() += wTp * beta;

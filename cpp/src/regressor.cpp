@@ -53,8 +53,8 @@ namespace ffadapt
       // [ω]x L(ω) (Pinocchio's crossBigL), polarised
       const double p00 = pm(0, 0), p11 = pm(1, 1), p22 = pm(2, 2);
       const double p10 = pm(1, 0), p20 = pm(2, 0), p21 = pm(2, 1);
-      out.block<3, 6>(3, 4) << 0.0, -p20, -p21, p10, p11 - p22, p21, p20, p21, 0.0, p22 - p00,
-        -p10, -p20, -p10, p00 - p11, p10, -p21, p20, 0.0;
+      out.block<3, 6>(3, 4) << 0.0, -p20, -p21, p10, p11 - p22, p21, p20, p21, 0.0, p22 - p00, -p10,
+        -p20, -p10, p00 - p11, p10, -p21, p20, 0.0;
     }
 
     /// out += the regressor of I x (Pinocchio's bodyRegressor(0, x)).

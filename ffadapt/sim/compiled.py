@@ -57,10 +57,12 @@ from .actuators import ActuatorModel
 from .loop import (
     _Stop,
     call_controller,
+    check_discrete_time,
     check_sensing,
     checked_estimate,
     checked_hook,
     checked_weight,
+    controller_state_size,
     identifies,
     parameter_error,
 )
@@ -499,6 +501,8 @@ class CompiledSimulator:
         if not supports(controller, trajectory, sensors, actuators):
             resolve_backend("compiled", controller, trajectory, sensors, actuators)  # raises
         check_sensing(settings.mode, sensors, actuators)
+        check_discrete_time(controller, settings)
+        controller_state_size(controller)  # checked as the Python loop checks it
         circle = cast(InclinedCircle, trajectory)  # supports() checked the exact type
         self.settings = settings
         self.robot = robot

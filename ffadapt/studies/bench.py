@@ -272,7 +272,7 @@ def _measure(
     samp = t["rk4_sampled_1khz"]["median_us"]
     cont_floor = 4.0 * (fc + fp)
     say(f"[{backend}] real-time factors ...")
-    rtf = {"backend": backend}
+    rtf: dict[str, Any] = {"backend": backend}
     rtf_cont = _realtime_factor(sc, settings, mode="continuous", **rtf)
     rtf_samp = _realtime_factor(sc, settings, mode="sampled", control_rate=1000.0,
                                 record_dt=sc.record_dt, **rtf)  # fmt: skip
@@ -281,7 +281,7 @@ def _measure(
         control_rate=1000.0, **rtf,
     )  # fmt: skip
     say(f"[{backend}] a user's Python controller, paper-noisy, the acceleration-based rival ...")
-    pd = {"controller": lambda: JointPD(sc.robot, sc.phi0), **rtf}
+    pd: dict[str, Any] = {"controller": lambda: JointPD(sc.robot, sc.phi0), **rtf}
     user_cont = _realtime_factor(sc, settings, mode="continuous", **pd)
     user_samp = _realtime_factor(sc, settings, mode="sampled", control_rate=1000.0,
                                  record_dt=sc.record_dt, **pd)  # fmt: skip
