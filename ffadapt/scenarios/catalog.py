@@ -265,7 +265,7 @@ def paper_excited_scenario(**options: Any) -> Scenario:
     With Γ⁻¹ as printed the estimates move a few kilograms in a revolution whatever the
     excitation; thirty times faster, they move towards the truth within it (docs/studies.md
     gives the distances; 100 times overshot by 20 % on the target mass and 95 % on the
-    base's). The excited circle runs on the Python backend.
+    base's). The excited circle runs on either backend.
     """
     sc = practical_scenario(**options)
     g = sc.gains
