@@ -24,8 +24,9 @@ of calls. What is timed:
   The same for a user's controller written in Python (the README's
   :class:`~ffadapt.studies.bench_cases.JointPD`, on the backend's plant: the compiled one
   calls it back), for ``paper-noisy``'s adaptive run (a servicer's sensors and navigation
-  filter, saturating actuators, a row every sample) and for its acceleration-based rival
-  (a Python controller), whose evaluation is also timed alone.
+  filter, saturating actuators; rows every ``record_dt`` of the scenario, and also a row
+  every sample) and for its acceleration-based rival (a Python controller), whose
+  evaluation is also timed alone.
 * **dynamics**: the quantities of :func:`~ffadapt.dynamics.compute_dynamics` from Python
   (:class:`~ffadapt.dynamics.CompiledDynamics` on the compiled backend) against their
   Pinocchio calls (``crba``, ``computeCoriolisMatrix``, the base frame's Jacobian; in a C++
@@ -286,11 +287,13 @@ def _measure(
     user_samp = _realtime_factor(sc, settings, mode="sampled", control_rate=1000.0,
                                  record_dt=sc.record_dt, **pd)  # fmt: skip
     noisy = get_scenario("paper-noisy")
-    noisy_rtf = _realtime_factor(noisy, settings, **rtf)
+    noisy_rtf = _realtime_factor(noisy, settings, record_dt=noisy.record_dt, **rtf)
+    noisy_every = _realtime_factor(noisy, Settings(**{**settings.__dict__, "sim_repeat": 1}), **rtf)
     rival = _rival_timing(noisy, settings)
     rival_rtf = _realtime_factor(
-        noisy, settings, controller=lambda: noisy.make_controller("acceleration_based"), **rtf
-    )
+        noisy, settings, controller=lambda: noisy.make_controller("acceleration_based"),
+        record_dt=noisy.record_dt, **rtf,
+    )  # fmt: skip
     dyn = _dynamics_timing(backend, case, settings)
     arms = []
     for n in settings.arms:
@@ -328,6 +331,7 @@ def _measure(
         "user_controller_realtime_factor_continuous": user_cont,
         "user_controller_realtime_factor_sampled_1khz": user_samp,
         "noisy_realtime_factor_sampled_1khz": noisy_rtf,
+        "noisy_realtime_factor_sampled_1khz_record_every_sample": noisy_every,
         "acceleration_based_realtime_factor_sampled_1khz": rival_rtf,
         "acceleration_based_controller_us": rival,
         "compute_dynamics_floor_ratio": dyn["compute_dynamics_us"]
@@ -541,6 +545,8 @@ def format_table(r: dict[str, Any]) -> str:
         row("paper-noisy adaptive (sensors, actuators)", "noisy_realtime_factor_sampled_1khz",
             "10.2f")
         + verdicts("noisy_realtime_factor_sampled_1khz"),
+        row("  (a row every sample, simulate default)",
+            "noisy_realtime_factor_sampled_1khz_record_every_sample", "10.2f"),
         row("paper-noisy acceleration-based (Python)",
             "acceleration_based_realtime_factor_sampled_1khz", "10.2f"),
         row("compute_dynamics / its Pinocchio calls", "compute_dynamics_floor_ratio", "10.2f")
