@@ -44,6 +44,14 @@ def test_bench_quick_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[s
     for key in ("floor_controller_us", "floor_plant_us", "controller_us", "rk4_continuous_us",
                 "rk4_sampled_1khz_us"):  # fmt: skip
         assert r[key] > 0.0, key
+    for key in ("user_controller_realtime_factor_continuous",
+                "user_controller_realtime_factor_sampled_1khz",
+                "noisy_realtime_factor_sampled_1khz",
+                "noisy_realtime_factor_sampled_1khz_record_every_sample",
+                "acceleration_based_realtime_factor_sampled_1khz",
+                "acceleration_based_controller_us", "compute_dynamics_us",
+                "compute_dynamics_floor_us", "compute_dynamics_floor_ratio"):  # fmt: skip
+        assert isinstance(r[key], float) and math.isfinite(r[key]) and r[key] > 0.0, key
     assert any("crba" in c for c in r["floor_controller_calls"])
     assert any("computeCoriolisMatrix" in c for c in r["floor_controller_calls"])
     assert [a["n"] for a in r["arms"]] == [7, 14, 28]
