@@ -224,6 +224,18 @@ def _checked_output(out: object, t: float, n: int, x_shape: tuple[int, ...]) -> 
     return ControlOutput(tau, xdot, v_r, out.a_hat)
 
 
+def _ask(controller: Controller, hook: str, state: np.ndarray, t: float) -> object:
+    """``controller.hook(copy of state)``; :class:`_Stop` (``controller_error``) if it raises."""
+    try:
+        return getattr(controller, hook)(state.copy())
+    except Exception as e:
+        raise _Stop(
+            "controller_error",
+            f"controller error at t = {t:.6g} s: {hook} raised {type(e).__name__}"
+            + (f": {_first_line(e)}" if str(e) else ""),
+        ) from e
+
+
 def checked_estimate(
     controller: Controller, state: np.ndarray, t: float, p: int | None
 ) -> np.ndarray | None:
@@ -234,14 +246,7 @@ def checked_estimate(
     vector of real numbers of one length throughout; ``non_finite`` for an infinite entry
     (NaN is "not estimated").
     """
-    try:
-        given = controller.parameter_estimate(state.copy())
-    except Exception as e:
-        raise _Stop(
-            "controller_error",
-            f"controller error at t = {t:.6g} s: parameter_estimate raised "
-            f"{type(e).__name__}" + (f": {_first_line(e)}" if str(e) else ""),
-        ) from e
+    given = _ask(controller, "parameter_estimate", state, t)
     if given is None and not p:
         return None
     a = real_array(given)
@@ -266,14 +271,7 @@ def checked_hook(
 
     Raises :class:`_Stop` (``controller_error``) when it raises or returns anything else.
     """
-    try:
-        given = getattr(controller, hook)(state.copy())
-    except Exception as e:
-        raise _Stop(
-            "controller_error",
-            f"controller error at t = {t:.6g} s: {hook} raised {type(e).__name__}"
-            + (f": {_first_line(e)}" if str(e) else ""),
-        ) from e
+    given = _ask(controller, hook, state, t)
     if given is None:
         return None
     a = real_array(given)
@@ -310,14 +308,7 @@ def checked_weight(
     Raises :class:`_Stop` (``controller_error``) when it raises or returns anything but None or
     a square matrix of size ``p`` or ``p + 6`` (``p`` the true parameters').
     """
-    try:
-        given = controller.lyapunov_weight(state.copy())
-    except Exception as e:
-        raise _Stop(
-            "controller_error",
-            f"controller error at t = {t:.6g} s: lyapunov_weight raised {type(e).__name__}"
-            + (f": {_first_line(e)}" if str(e) else ""),
-        ) from e
+    given = _ask(controller, "lyapunov_weight", state, t)
     if given is None:
         return None
     W = real_array(given)

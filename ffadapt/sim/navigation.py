@@ -81,7 +81,7 @@ from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import real
-from .noise import NoiseStream
+from .noise import NoiseStream, row_layout
 from .sensors import Sensors
 
 
@@ -93,11 +93,7 @@ def noise_layout(n: int) -> dict[str, slice]:
     """
     sizes = (("vision_position", 3), ("vision_attitude", 3), ("gyro_noise", 3),
              ("gyro_bias", 3), ("joint_angle", n))  # fmt: skip
-    out, start = {}, 0
-    for name, size in sizes:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return row_layout(sizes)
 
 
 #: noise levels (scaled by :meth:`ServicerSensors.scaled`); the other fields are rates,

@@ -62,3 +62,12 @@ class NoiseStream:
         row = self._rows[self._next]
         self._next += 1
         return row
+
+
+def row_layout(sizes: tuple[tuple[str, int], ...]) -> dict[str, slice]:
+    """The slices of a noise row holding each named noise, laid out in order of ``sizes``."""
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out

@@ -64,7 +64,7 @@ from ..control.signals import Measurement
 from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import brief, real, whole
-from .noise import NoiseStream
+from .noise import NoiseStream, row_layout
 
 
 def noise_layout(n: int) -> dict[str, slice]:
@@ -77,11 +77,7 @@ def noise_layout(n: int) -> dict[str, slice]:
     sizes = (("ee_position", 3), ("ee_attitude", 3), ("ee_linear_velocity", 3),
              ("ee_angular_velocity", 3), ("joint_angle", n), ("joint_rate", n),
              ("ee_angular_velocity_bias", 3), ("joint_rate_bias", n))  # fmt: skip
-    out, start = {}, 0
-    for name, size in sizes:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return row_layout(sizes)
 
 
 class MeasurementModel(Protocol):
