@@ -35,6 +35,7 @@ nanobind_add_module(_core NOMINSIZE NOSTRIP
   cpp/bindings.cpp
   cpp/src/model.cpp
   cpp/src/regressor.cpp
+  cpp/src/consistency.cpp
   cpp/src/dynamics.cpp
   cpp/src/adaptive.cpp
   cpp/src/dls.cpp

@@ -9,6 +9,7 @@
 //
 
 #include "ffadapt/adaptive.hpp"
+#include "ffadapt/consistency.hpp"
 #include "ffadapt/dynamics.hpp"
 #include "ffadapt/model.hpp"
 #include "ffadapt/navigation.hpp"
@@ -432,6 +433,17 @@ NB_MODULE(_core, m)
   using namespace ffadapt;
   m.doc() = "ffadapt's compiled closed-loop core (C++ on Pinocchio); see cpp/README.md";
   nb::register_exception_translator(&translate);
+
+  m.def(
+    "project_consistent",
+    [](const CVec & x, const Eigen::Ref<const MatrixXd> & G, int n_bodies, double tol,
+       int max_steps) {
+      Projection out = projectConsistent(x, G, n_bodies, tol, max_steps);
+      return nb::make_tuple(out.x, out.newton_steps, out.gap, out.residual);
+    },
+    "x"_a, "metric"_a, "n_bodies"_a, "tol"_a, "max_steps"_a,
+    "The interior-point projection onto consistent parameters "
+    "(ffadapt.dynamics.consistency, method 'interior-point'): (x, newton_steps, gap, residual).");
 
   nb::class_<Regressor>(
     m, "Regressor", "The exact regressor (ffadapt.dynamics.regressor.Regressor).")

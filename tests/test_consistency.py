@@ -6,9 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from ffadapt import _native
 from ffadapt.dynamics.consistency import (
     FEASIBILITY_RTOL,
     FROBENIUS_METRIC,
+    METHODS,
     is_consistent,
     parameters_from_pseudo_inertia,
     project_consistent,
@@ -38,17 +40,27 @@ def test_true_parameters_are_consistent_and_the_planned_target_is_on_the_boundar
     assert np.all(w[1] == 0.0)  # the planned target is massless: J = 0, the cone's apex
 
 
-@pytest.mark.parametrize("method", ["cuts", "barrier"])
-def test_projection_is_consistent_idempotent_and_non_expansive(rng, method):
+needs_core = pytest.mark.skipif(_native._core is None, reason="the compiled core is not built")
+#: every algorithm for a general metric, the interior-point method on both backends
+ALGORITHMS = [
+    ("interior-point", "python"),
+    pytest.param("interior-point", "compiled", marks=needs_core),
+    ("cuts", "python"),
+    ("barrier", "python"),
+]
+
+
+@pytest.mark.parametrize(("method", "backend"), ALGORITHMS)
+def test_projection_is_consistent_idempotent_and_non_expansive(rng, method, backend):
     """Output J >= 0; projecting it again returns it unchanged; |Pi(x) - a|_G <= |x - a|_G."""
     for _ in range(5):
         G = _random_metric(rng, 26)
         x = np.concatenate([rng.normal(scale=50.0, size=20), rng.normal(size=6)])
-        out = project_consistent(x, G, n_bodies=2, method=method)
+        out = project_consistent(x, G, n_bodies=2, method=method, backend=backend)
         assert out.moved
-        # the cutting planes stop at FEASIBILITY_RTOL, the barrier is strictly inside
+        # the cutting planes stop at FEASIBILITY_RTOL, the interior methods are strictly inside
         assert is_consistent(out.x, 2, rtol=FEASIBILITY_RTOL)
-        again = project_consistent(out.x, G, n_bodies=2, method=method)
+        again = project_consistent(out.x, G, n_bodies=2, method=method, backend=backend)
         assert not again.moved and np.array_equal(again.x, out.x)
         a = np.concatenate([pin.Inertia.Random().toDynamicParameters() for _ in range(2)])
         a = np.concatenate([a, rng.normal(size=6)])
@@ -67,23 +79,84 @@ def test_general_metric_methods_agree_with_the_closed_form(rng):
     for _ in range(5):
         x = rng.normal(size=20)
         exact = project_consistent(x).x
-        for method in ("cuts", "barrier"):
+        for method in METHODS:
             out = project_consistent(x, G, method=method).x
-            # cuts: to the feasibility tolerance; barrier: its duality gap 1e-13 (relative)
+            # cuts: to the feasibility tolerance; interior methods: a duality gap of 1e-13
+            # (relative), i.e. ~3e-7 of |x| at most, ~1e-10 here
             assert np.allclose(out, exact, atol=1e-9), method
 
 
-def test_cuts_and_barrier_reach_the_same_objective(rng):
+def test_all_methods_reach_the_same_objective(rng):
     for _ in range(3):
         G = _random_metric(rng, 20, decades=8)
         x = rng.normal(scale=30.0, size=20)
-        f = [
-            (y - x) @ G @ (y - x)
-            for y in (project_consistent(x, G, method=m).x for m in ("cuts", "barrier"))
-        ]
-        # the barrier stops at a relative duality gap of 1e-13, the cuts at a feasibility of
-        # 1e-10 of |J|: both objectives agree to ~1e-8 relative
-        assert f[0] == pytest.approx(f[1], rel=1e-6)
+        f = [(y - x) @ G @ (y - x) for y in (project_consistent(x, G, method=m).x for m in METHODS)]
+        # the interior methods stop at a relative duality gap of 1e-13, the cuts at a
+        # feasibility of 1e-10 of |J|: the objectives agree to ~1e-8 relative
+        assert f[1] == pytest.approx(f[0], rel=1e-6)
+        assert f[2] == pytest.approx(f[0], rel=1e-6)
+
+
+def _hard_problems(rng, count):
+    """Metrics over 8 decades; points whose J has up to three negative eigenvalues per body."""
+    for _ in range(count):
+        G = _random_metric(rng, 20, decades=8)
+        x = np.concatenate(
+            [
+                parameters_from_pseudo_inertia(Q @ np.diag(w) @ Q.T)
+                for Q, w in (
+                    (np.linalg.qr(rng.normal(size=(4, 4)))[0], rng.uniform(-60.0, 80.0, 4))
+                    for _ in range(2)
+                )
+            ]
+        )
+        yield x, G
+
+
+def test_interior_point_certificate_bounds_its_distance_to_the_exact_projection(rng):
+    """|y - Pi_G(x)|_G <= sqrt(r) + sqrt(r + 2 gap) (Projection.residual): checked against the
+    barrier method's point, itself within sqrt(2 gap_barrier) of Pi_G(x) (its objective is
+    within its gap bound of the optimum, and the objective is 1-strongly convex in |.|_G)."""
+    for x, G in _hard_problems(rng, 10):
+        ip = project_consistent(x, G, backend="python")
+        bar = project_consistent(x, G, method="barrier")
+        bound = np.sqrt(ip.residual) + np.sqrt(ip.residual + 2 * ip.gap) + np.sqrt(2 * bar.gap)
+        dist = np.sqrt((ip.x - bar.x) @ G @ (ip.x - bar.x))
+        assert dist <= bound
+        assert ip.newton_steps <= 40  # 10-20 typically: it does not crawl like the cuts
+
+
+@needs_core
+def test_compiled_interior_point_is_its_python_specification(rng):
+    """The core runs the same iteration: the same number of steps, the same point to round-off.
+
+    The iteration's round-off is amplified by the Newton system's conditioning near the
+    solution (W^-1 grows as J loses rank): 1e-13 of |x| on well-conditioned problems,
+    1.2e-9 measured on the momentum identifier's own metrics (condition 1e7); the bound 1e-8 is
+    far below what the method resolves at all (its certificate, ~1e-7 of |x|).
+    """
+    problems = list(_hard_problems(rng, 10))
+    G = _random_metric(rng, 26)  # unconstrained entries coupled to the bodies
+    problems.append((np.concatenate([rng.normal(scale=50.0, size=20), rng.normal(size=6)]), G))
+    for x, G in problems:
+        py = project_consistent(x, G, n_bodies=2, backend="python")
+        cc = project_consistent(x, G, n_bodies=2, backend="compiled")
+        assert cc.newton_steps == py.newton_steps
+        assert np.abs(cc.x - py.x).max() <= 1e-8 * np.abs(x).max()
+        assert cc.gap == pytest.approx(py.gap, rel=1e-4, abs=1e-12 * (x @ G @ x))
+
+
+@needs_core
+def test_compiled_projection_refuses_bad_input_with_a_config_error(rng):
+    core = _native._core
+    with pytest.raises(ConfigError, match="n_bodies"):
+        core.project_consistent(rng.normal(size=20), np.eye(20), 3, 1e-13, 100)
+    with pytest.raises(ConfigError, match="metric"):
+        core.project_consistent(rng.normal(size=20), np.eye(19), 2, 1e-13, 100)
+    with pytest.raises(ConfigError, match="metric"):
+        core.project_consistent(rng.normal(size=20), -np.eye(20), 2, 1e-13, 100)
+    with pytest.raises(ConfigError, match="max_newton_steps"):
+        core.project_consistent(rng.normal(scale=50.0, size=20), np.eye(20), 2, 1e-13, 1)
 
 
 def test_bad_arguments_are_refused(rng):
@@ -93,6 +166,8 @@ def test_bad_arguments_are_refused(rng):
         project_consistent(rng.normal(size=20), np.eye(20), method="newton")
     with pytest.raises(ConfigError, match="n_bodies"):
         project_consistent(rng.normal(size=20), n_bodies=3)
+    with pytest.raises(ConfigError, match="backend"):
+        project_consistent(rng.normal(size=20), np.eye(20), backend="fortran")
 
 
 def test_schur_complement_projection_equals_the_joint_one(rng):

@@ -22,15 +22,34 @@ For a convex ``C`` and any ``a`` in ``C`` it is non-expansive in ``G``:
 ``1/2 ã^T Γ ã`` needs: projecting in the metric ``G = Γ`` never raises it. A projection in
 another metric does not have that property in general.
 
-Two algorithms:
+Algorithms:
 
 * ``metric=None``: the Frobenius metric of ``J`` itself, ``||J(y) - J(x)||_F``, for which
   (P2) is the eigenvalue clipping of ``J(x)`` (closed form, exact);
-* any symmetric positive definite ``G`` (coupling bodies and extra coordinates too): a
-  log-det barrier method (Boyd and Vandenberghe, *Convex Optimization*, §11.3): Newton steps
-  on ``1/2 |y - x|_G^2 - mu sum_b log det J_b(y)`` for decreasing ``mu``, stopped when the
-  duality gap bound ``4 n_bodies mu`` is below ``tol`` times ``1/2 |x|_G^2``. Its output is
-  strictly consistent, so projecting it again returns it unchanged (idempotent).
+* any symmetric positive definite ``G`` (coupling bodies and extra coordinates too):
+
+  - ``"interior-point"`` (the default): a primal-dual path-following method with
+    Nesterov-Todd scaling and Mehrotra's predictor-corrector (Todd, Toh and Tütüncü, "On the
+    Nesterov-Todd direction in semidefinite programming", SIAM J. Optim. 1998; Vandenberghe,
+    "The CVXOPT linear and quadratic cone program solvers", 2010): the optimality conditions
+    ``G (y - x) = sum_b A_b^*(Z_b)``, ``S_b = J_b(y)``, ``S_b, Z_b >= 0``, ``S_b Z_b = 0``
+    (``Z_b`` the multiplier of body ``b``'s cone, ``A_b^*(Z) = (<E_i, Z>)_i``) followed
+    from a strictly feasible ``y`` and a positive definite ``Z`` until the duality gap
+    ``sum_b <S_b, Z_b>`` and the dual residual's ``G^-1``-norm squared are both below
+    ``tol`` times ``1/2 |x|_G^2``; then ``|y - Pi_G(x)|_G <= sqrt(r) + sqrt(r + 2 gap)``
+    (``r`` the residual; :class:`Projection`), ~``2 sqrt(tol)`` of ``|x|_G``. About 10-20
+    Newton steps whatever the metric's conditioning, each one ``d x d`` solve. The compiled
+    core runs the same iteration (:func:`ffadapt._core.project_consistent`) when it is
+    installed; this module's is its specification.
+  - ``"barrier"``: a log-det barrier method (Boyd and Vandenberghe, *Convex Optimization*,
+    §11.3): Newton steps on ``1/2 |y - x|_G^2 - mu sum_b log det J_b(y)`` for decreasing
+    ``mu``, stopped when the duality gap bound ``4 n_bodies mu`` is below ``tol`` times
+    ``1/2 |x|_G^2`` (hundreds of steps).
+  - ``"cuts"``: cutting planes on the violated eigenvectors (an outer approximation; fast
+    when one or two cuts suffice, slow near a face where ``J`` loses two ranks).
+
+  The first two return a strictly consistent point, so projecting it again returns it
+  unchanged (idempotent).
 
 A point that is already consistent is returned unchanged by both.
 """
@@ -41,9 +60,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
+from scipy import linalg, optimize
 from scipy.linalg import lapack
 
+from .. import _native
 from ..exceptions import ConfigError
 
 #: parameters per body (Pinocchio's dynamic-parameter order)
@@ -55,7 +75,11 @@ MU_FACTOR = 0.02
 #: ~1e-16 of it)
 FEASIBILITY_RTOL = 1e-10
 #: projection algorithms for a general metric (module docstring)
-METHODS = ("cuts", "barrier")
+METHODS = ("interior-point", "cuts", "barrier")
+#: who runs the interior-point method (:func:`project_consistent`)
+BACKENDS = ("auto", "compiled", "python")
+#: the interior-point method's step: this fraction of the longest step that stays in the cones
+STEP_FRACTION = 0.95
 
 
 def _basis() -> np.ndarray:
@@ -140,14 +164,20 @@ class Projection:
     Attributes:
         x: the projected vector (same shape as the input).
         moved: False if the input was already consistent (then ``x`` is a copy of it).
-        newton_steps: Newton steps of the barrier method (0 for the closed form).
-        gap: the duality gap bound at the end, ``4 n_bodies mu`` (0 for the closed form).
+        newton_steps: Newton steps of the interior-point or barrier method (cuts of the
+            cutting-plane method; 0 for the closed form).
+        gap: the duality gap at the end: ``sum_b <S_b, Z_b>`` (interior point), the bound
+            ``4 n_bodies mu`` (barrier); 0 for the others.
+        residual: the interior-point method's dual residual at the end, its squared
+            ``G^-1``-norm (0 for the others). With ``gap`` it bounds the distance to the exact
+            projection: ``|x - Pi_G(x_in)|_G <= sqrt(residual) + sqrt(residual + 2 gap)``.
     """
 
     x: np.ndarray
     moved: bool
     newton_steps: int = 0
     gap: float = 0.0
+    residual: float = 0.0
 
 
 def project_consistent(
@@ -155,10 +185,11 @@ def project_consistent(
     metric: np.ndarray | None = None,
     *,
     n_bodies: int | None = None,
-    method: str = "cuts",
+    method: str = "interior-point",
     tol: float = 1e-13,
     max_newton_steps: int = 500,
     max_cuts: int = 200,
+    backend: str = "auto",
 ) -> Projection:
     """(P2): the nearest physically consistent vector in the metric ``metric``.
 
@@ -168,18 +199,22 @@ def project_consistent(
         metric: (d, d) symmetric positive definite ``G``; None: the Frobenius metric of
             each body's ``J`` (then the unconstrained entries are left as they are).
         n_bodies: bodies at the front of ``x`` (default: ``len(x) // 10``).
-        method: ``"cuts"`` or ``"barrier"`` for a general metric (module docstring).
-        tol: relative duality gap at which the barrier method stops.
-        max_newton_steps: bound on the barrier method's work.
+        method: one of :data:`METHODS` for a general metric (module docstring).
+        tol: relative duality gap (and squared dual residual) at which the interior-point and
+            barrier methods stop.
+        max_newton_steps: bound on the interior-point and barrier methods' work.
         max_cuts: bound on the cutting-plane method's cuts (it then falls back to the
             barrier method).
+        backend: who runs the interior-point method: ``"python"`` (this module, the
+            specification), ``"compiled"`` (the core's copy of it, ~100x faster; an error
+            where the core is not built) or ``"auto"`` (compiled where it is built).
 
     Returns:
         A :class:`Projection`.
 
     Raises:
         ConfigError: bad shapes, a metric that is not symmetric positive definite, or a
-            barrier method that did not converge within ``max_newton_steps``.
+            method that did not converge within ``max_newton_steps``.
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or not np.all(np.isfinite(x)):
@@ -187,6 +222,10 @@ def project_consistent(
     nb = _bodies(x, n_bodies)
     if method not in METHODS:
         raise ConfigError(f"method: {method!r} is not one of {METHODS}")
+    if backend not in BACKENDS:
+        raise ConfigError(f"backend: {backend!r} is not one of {BACKENDS}")
+    if backend == "compiled" and _native._core is None:
+        raise ConfigError(f"backend: {_native.BUILD_HINT}")
     if is_consistent(x, nb, rtol=FEASIBILITY_RTOL):
         return Projection(x.copy(), moved=False)
     if metric is None:
@@ -204,11 +243,135 @@ def project_consistent(
         np.linalg.cholesky(G)
     except np.linalg.LinAlgError as e:
         raise ConfigError("metric: not positive definite") from e
+    if method == "interior-point":
+        if backend == "python" or _native._core is None:
+            return _interior_point_projection(x, G, nb, tol, max_newton_steps)
+        y, steps, gap, res = _native._core.project_consistent(x, G, nb, tol, max_newton_steps)
+        return Projection(
+            np.asarray(y), moved=True, newton_steps=int(steps), gap=float(gap), residual=float(res)
+        )
     if method == "cuts":
         out = _cutting_plane_projection(x, G, nb, max_cuts)
         if out is not None:
             return out
     return _barrier_projection(x, G, nb, tol, max_newton_steps)
+
+
+def _sym(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
+def _longest_step(lam: np.ndarray, D: np.ndarray) -> float:
+    """Largest ``alpha`` with ``diag(lam_b) + alpha D_b >= 0`` for every body (inf if none binds)."""
+    r = 1.0 / np.sqrt(lam)
+    w = np.linalg.eigvalsh(_sym(r[:, :, None] * D * r[:, None, :]))[:, 0]
+    neg = w < 0.0
+    return float(np.min(-1.0 / w[neg])) if neg.any() else math.inf
+
+
+def _interior_point_projection(
+    x0: np.ndarray, G: np.ndarray, nb: int, tol: float, max_steps: int
+) -> Projection:
+    """The primal-dual interior-point method of the module docstring.
+
+    Per body, the Nesterov-Todd scaling ``R`` (``R R^T = W``, ``W Z W = S``) maps both ``S``
+    and ``Z`` to one diagonal ``Lambda = R^-1 S R^-T = R^T Z R``. In those coordinates the
+    linearised complementarity ``Lambda o (dS~ + dZ~) = M`` (``A o B = (AB + BA)/2``) is
+    solved entrywise, and eliminating ``dZ = R^-T X R^-1 - W^-1 dS W^-1`` leaves one system
+    ``(G + sum_b A_b^* (W_b^-1 (x) W_b^-1) A_b) dy = -r_d + sum_b A_b^*(R_b^-T X_b R_b^-1)``.
+    Mehrotra: an affine step (``M = -Lambda^2``) sets the centring ``sigma = (mu_aff/mu)^3``
+    and the second-order term of the corrector (``M = sigma mu 1 - Lambda^2 - dS~_a o dZ~_a``).
+    The step is :data:`STEP_FRACTION` of the longest one keeping both in their cones.
+    """
+    E = _E_FLAT  # (10, 16)
+    p = BODY_SIZE * nb
+    n = 4 * nb  # the cones' order: mu = gap / n
+
+    def J(v: np.ndarray) -> np.ndarray:  # (nb, 4, 4)
+        return (v[:p].reshape(nb, BODY_SIZE) @ E).reshape(nb, 4, 4)
+
+    def adjoint(M: np.ndarray) -> np.ndarray:  # A^*: (nb, 4, 4) -> (d,)
+        out = np.zeros(x0.size)
+        out[:p] = (M.reshape(nb, 16) @ E.T).ravel()
+        return out
+
+    eye = np.eye(4)
+    # start: y the body blocks of x0 shifted into the cone; Z the dual estimate of G (y - x0)
+    # in the cone, shifted likewise (so the dual residual starts small)
+    Jx = J(x0)
+    w = np.linalg.eigvalsh(Jx)
+    size = np.maximum(np.abs(w).max(axis=1), 1e-300)
+    shift = np.maximum(0.0, -w[:, 0]) + 1e-3 * size
+    y = x0.copy()
+    y[:p] = (
+        (Jx + shift[:, None, None] * eye).reshape(nb, 16) @ _FROM_J
+    ).ravel()
+    g = G @ (y - x0)
+    Z = (g[:p].reshape(nb, BODY_SIZE) @ _FROM_J.T).reshape(nb, 4, 4)
+    Z = _sym(Z)
+    wz = np.linalg.eigvalsh(Z)
+    zsize = np.maximum(np.abs(wz).max(axis=1), 1e-300)
+    Z = Z + (np.maximum(0.0, -wz[:, 0]) + 1e-3 * zsize)[:, None, None] * eye
+    r = y - x0
+    scale = 0.5 * float(x0 @ G @ x0) + 0.5 * float(r @ G @ r) + 1e-300
+    cG = linalg.cho_factor(G, lower=True)
+    S = J(y)
+    steps = 0
+    while True:
+        rd = G @ (y - x0) - adjoint(Z)
+        gap = float(np.sum(S * Z))
+        res = float(rd @ linalg.cho_solve(cG, rd))
+        if gap <= tol * scale and res <= tol * scale:
+            return Projection(y, moved=True, newton_steps=steps, gap=gap, residual=res)
+        steps += 1
+        if steps > max_steps:
+            raise ConfigError(f"max_newton_steps: {max_steps} steps did not converge")
+        mu = gap / n
+        # Nesterov-Todd scaling: L_Z^T L_S = U diag(lam) V^T, R = L_S V lam^-1/2
+        try:
+            Ls = np.linalg.cholesky(S)
+            Lz = np.linalg.cholesky(Z)
+        except np.linalg.LinAlgError:
+            raise ConfigError("projection: a cone lost positive definiteness to round-off") from None
+        U, lam, Vt = np.linalg.svd(np.swapaxes(Lz, -1, -2) @ Ls)
+        Rinv = (np.sqrt(lam)[:, :, None] * Vt) @ np.linalg.inv(Ls)  # lam^1/2 V^T L_S^-1
+        RinvT = np.swapaxes(Rinv, -1, -2)
+        Winv = _sym(RinvT @ Rinv)
+        kron = (Winv[:, :, None, :, None] * Winv[:, None, :, None, :]).reshape(nb, 16, 16)
+        H = G.copy()
+        Hb = E @ kron @ E.T
+        for b in range(nb):
+            H[BODY_SIZE * b : BODY_SIZE * (b + 1), BODY_SIZE * b : BODY_SIZE * (b + 1)] += Hb[b]
+        try:
+            cH = linalg.cho_factor(H, lower=True)
+        except np.linalg.LinAlgError:
+            raise ConfigError("projection: the Newton system lost positive definiteness") from None
+        pair = lam[:, :, None] + lam[:, None, :]
+
+        def direction(M: np.ndarray) -> tuple[np.ndarray, ...]:
+            X = 2.0 * M / pair  # Lambda o X = M
+            dy = linalg.cho_solve(cH, -rd + adjoint(RinvT @ X @ Rinv))
+            dS = J(dy)
+            dSs = Rinv @ dS @ RinvT  # scaled: R^-1 dS R^-T
+            return dy, dSs, X - dSs  # dZ~ = X - dS~
+
+        def longest(dSs: np.ndarray, dZs: np.ndarray) -> float:
+            return min(_longest_step(lam, dSs), _longest_step(lam, dZs))
+
+        L2 = np.zeros((nb, 4, 4))
+        idx = np.arange(4)
+        L2[:, idx, idx] = lam * lam
+        _, dSa, dZa = direction(-L2)
+        a = min(1.0, longest(dSa, dZa))
+        Lam = np.zeros((nb, 4, 4))
+        Lam[:, idx, idx] = lam
+        mu_aff = float(np.sum((Lam + a * dSa) * (Lam + a * dZa))) / n
+        sigma = (mu_aff / mu) ** 3
+        dy, dSs, dZs = direction(sigma * mu * eye - L2 - _sym(dSa @ dZa))
+        a = min(1.0, STEP_FRACTION * longest(dSs, dZs))
+        y = y + a * dy
+        S = J(y)
+        Z = _sym(Z + a * (RinvT @ dZs @ Rinv))  # dZ = R^-T dZ~ R^-1
 
 
 def _cutting_plane_projection(
