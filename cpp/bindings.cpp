@@ -436,8 +436,9 @@ NB_MODULE(_core, m)
 
   m.def(
     "project_consistent",
-    [](const CVec & x, const Eigen::Ref<const MatrixXd> & G, int n_bodies, double tol,
-       int max_steps) {
+    [](
+      const CVec & x, const Eigen::Ref<const MatrixXd> & G, int n_bodies, double tol,
+      int max_steps) {
       Projection out = projectConsistent(x, G, n_bodies, tol, max_steps);
       return nb::make_tuple(out.x, out.newton_steps, out.gap, out.residual);
     },

@@ -97,8 +97,8 @@ namespace ffadapt
     {
       const Vector4d r = lam.cwiseSqrt().cwiseInverse();
       const Matrix4d M = sym(r.asDiagonal() * D * r.asDiagonal());
-      const double w = Eigen::SelfAdjointEigenSolver<Matrix4d>(M, Eigen::EigenvaluesOnly)
-                         .eigenvalues()[0];
+      const double w =
+        Eigen::SelfAdjointEigenSolver<Matrix4d>(M, Eigen::EigenvaluesOnly).eigenvalues()[0];
       return w < 0.0 ? -1.0 / w : std::numeric_limits<double>::infinity();
     }
 
@@ -186,7 +186,8 @@ namespace ffadapt
       {
         const Matrix4d Ls = cholesky(S[b]);
         const Matrix4d Lz = cholesky(Z[b]);
-        Eigen::JacobiSVD<Matrix4d> svd(Lz.transpose() * Ls, Eigen::ComputeFullU | Eigen::ComputeFullV);
+        Eigen::JacobiSVD<Matrix4d> svd(
+          Lz.transpose() * Ls, Eigen::ComputeFullU | Eigen::ComputeFullV);
         lam[b] = svd.singularValues();
         Rinv[b] = lam[b].cwiseSqrt().asDiagonal() * svd.matrixV().transpose() * Ls.inverse();
         Winv[b] = sym(Rinv[b].transpose() * Rinv[b]);

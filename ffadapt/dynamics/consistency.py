@@ -78,6 +78,8 @@ FEASIBILITY_RTOL = 1e-10
 METHODS = ("interior-point", "cuts", "barrier")
 #: who runs the interior-point method (:func:`project_consistent`)
 BACKENDS = ("auto", "compiled", "python")
+#: the interior-point method's error where round-off leaves a cone (the core's is the same)
+LOST_CONE = "projection: a cone lost positive definiteness to round-off"
 #: the interior-point method's step: this fraction of the longest step that stays in the cones
 STEP_FRACTION = 0.95
 
@@ -262,11 +264,67 @@ def _sym(M: np.ndarray) -> np.ndarray:
 
 
 def _longest_step(lam: np.ndarray, D: np.ndarray) -> float:
-    """Largest ``alpha`` with ``diag(lam_b) + alpha D_b >= 0`` for every body (inf if none binds)."""
+    """Largest ``alpha`` with ``diag(lam_b) + alpha D_b >= 0`` for all bodies (inf: no bound)."""
     r = 1.0 / np.sqrt(lam)
     w = np.linalg.eigvalsh(_sym(r[:, :, None] * D * r[:, None, :]))[:, 0]
     neg = w < 0.0
     return float(np.min(-1.0 / w[neg])) if neg.any() else math.inf
+
+
+def _pseudo_inertias(v: np.ndarray, nb: int) -> np.ndarray:
+    """``J_b`` (nb, 4, 4) of the body blocks at the front of ``v``."""
+    return (v[: BODY_SIZE * nb].reshape(nb, BODY_SIZE) @ _E_FLAT).reshape(nb, 4, 4)
+
+
+def _adjoint(M: np.ndarray, d: int) -> np.ndarray:
+    """``A^*`` (d,): ``<E_i, M_b>`` in body ``b``'s block, zero in the unconstrained entries."""
+    nb = M.shape[0]
+    out = np.zeros(d)
+    out[: BODY_SIZE * nb] = (M.reshape(nb, 16) @ _E_FLAT.T).ravel()
+    return out
+
+
+class _ScaledNewtonSystem:
+    """One interior-point iteration's Newton system in Nesterov-Todd scaled coordinates.
+
+    ``L_Z^T L_S = U diag(lam) V^T`` per body; ``R^-1 = lam^1/2 V^T L_S^-1`` maps ``S`` and ``Z``
+    to ``diag(lam)``; ``H = G + sum_b A_b^* (W_b^-1 (x) W_b^-1) A_b`` with ``W^-1 = R^-T R^-1``.
+    """
+
+    def __init__(self, G: np.ndarray, S: np.ndarray, Z: np.ndarray, rd: np.ndarray) -> None:
+        nb = S.shape[0]
+        try:
+            Ls = np.linalg.cholesky(S)
+            Lz = np.linalg.cholesky(Z)
+        except np.linalg.LinAlgError:
+            raise ConfigError(LOST_CONE) from None
+        _, self.lam, Vt = np.linalg.svd(np.swapaxes(Lz, -1, -2) @ Ls)
+        self.Rinv = (np.sqrt(self.lam)[:, :, None] * Vt) @ np.linalg.inv(Ls)
+        self.RinvT = np.swapaxes(self.Rinv, -1, -2)
+        Winv = _sym(self.RinvT @ self.Rinv)
+        kron = (Winv[:, :, None, :, None] * Winv[:, None, :, None, :]).reshape(nb, 16, 16)
+        H = G.copy()
+        Hb = _E_FLAT @ kron @ _E_FLAT.T
+        for b in range(nb):
+            H[BODY_SIZE * b : BODY_SIZE * (b + 1), BODY_SIZE * b : BODY_SIZE * (b + 1)] += Hb[b]
+        try:
+            self.cH = linalg.cho_factor(H, lower=True)
+        except np.linalg.LinAlgError:
+            raise ConfigError("projection: the Newton system lost positive definiteness") from None
+        self.pair = self.lam[:, :, None] + self.lam[:, None, :]
+        self.rd = rd
+
+    def direction(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(dy, dS~, dZ~)`` for the complementarity right-hand sides ``M`` (nb, 4, 4)."""
+        X = 2.0 * M / self.pair  # Lambda o X = M
+        rhs = -self.rd + _adjoint(self.RinvT @ X @ self.Rinv, self.rd.size)
+        dy = linalg.cho_solve(self.cH, rhs)
+        dSs = self.Rinv @ _pseudo_inertias(dy, M.shape[0]) @ self.RinvT  # R^-1 dS R^-T
+        return dy, dSs, X - dSs  # dZ~ = X - dS~
+
+    def longest(self, dSs: np.ndarray, dZs: np.ndarray) -> float:
+        """The longest step keeping both ``diag(lam) + a dS~`` and ``diag(lam) + a dZ~`` >= 0."""
+        return min(_longest_step(self.lam, dSs), _longest_step(self.lam, dZs))
 
 
 def _interior_point_projection(
@@ -283,42 +341,30 @@ def _interior_point_projection(
     and the second-order term of the corrector (``M = sigma mu 1 - Lambda^2 - dS~_a o dZ~_a``).
     The step is :data:`STEP_FRACTION` of the longest one keeping both in their cones.
     """
-    E = _E_FLAT  # (10, 16)
     p = BODY_SIZE * nb
     n = 4 * nb  # the cones' order: mu = gap / n
-
-    def J(v: np.ndarray) -> np.ndarray:  # (nb, 4, 4)
-        return (v[:p].reshape(nb, BODY_SIZE) @ E).reshape(nb, 4, 4)
-
-    def adjoint(M: np.ndarray) -> np.ndarray:  # A^*: (nb, 4, 4) -> (d,)
-        out = np.zeros(x0.size)
-        out[:p] = (M.reshape(nb, 16) @ E.T).ravel()
-        return out
-
     eye = np.eye(4)
+    idx = np.arange(4)
     # start: y the body blocks of x0 shifted into the cone; Z the dual estimate of G (y - x0)
     # in the cone, shifted likewise (so the dual residual starts small)
-    Jx = J(x0)
+    Jx = _pseudo_inertias(x0, nb)
     w = np.linalg.eigvalsh(Jx)
     size = np.maximum(np.abs(w).max(axis=1), 1e-300)
     shift = np.maximum(0.0, -w[:, 0]) + 1e-3 * size
     y = x0.copy()
-    y[:p] = (
-        (Jx + shift[:, None, None] * eye).reshape(nb, 16) @ _FROM_J
-    ).ravel()
+    y[:p] = ((Jx + shift[:, None, None] * eye).reshape(nb, 16) @ _FROM_J).ravel()
     g = G @ (y - x0)
-    Z = (g[:p].reshape(nb, BODY_SIZE) @ _FROM_J.T).reshape(nb, 4, 4)
-    Z = _sym(Z)
+    Z = _sym((g[:p].reshape(nb, BODY_SIZE) @ _FROM_J.T).reshape(nb, 4, 4))
     wz = np.linalg.eigvalsh(Z)
     zsize = np.maximum(np.abs(wz).max(axis=1), 1e-300)
     Z = Z + (np.maximum(0.0, -wz[:, 0]) + 1e-3 * zsize)[:, None, None] * eye
     r = y - x0
     scale = 0.5 * float(x0 @ G @ x0) + 0.5 * float(r @ G @ r) + 1e-300
     cG = linalg.cho_factor(G, lower=True)
-    S = J(y)
+    S = _pseudo_inertias(y, nb)
     steps = 0
     while True:
-        rd = G @ (y - x0) - adjoint(Z)
+        rd = G @ (y - x0) - _adjoint(Z, x0.size)
         gap = float(np.sum(S * Z))
         res = float(rd @ linalg.cho_solve(cG, rd))
         if gap <= tol * scale and res <= tol * scale:
@@ -327,51 +373,21 @@ def _interior_point_projection(
         if steps > max_steps:
             raise ConfigError(f"max_newton_steps: {max_steps} steps did not converge")
         mu = gap / n
-        # Nesterov-Todd scaling: L_Z^T L_S = U diag(lam) V^T, R = L_S V lam^-1/2
-        try:
-            Ls = np.linalg.cholesky(S)
-            Lz = np.linalg.cholesky(Z)
-        except np.linalg.LinAlgError:
-            raise ConfigError("projection: a cone lost positive definiteness to round-off") from None
-        U, lam, Vt = np.linalg.svd(np.swapaxes(Lz, -1, -2) @ Ls)
-        Rinv = (np.sqrt(lam)[:, :, None] * Vt) @ np.linalg.inv(Ls)  # lam^1/2 V^T L_S^-1
-        RinvT = np.swapaxes(Rinv, -1, -2)
-        Winv = _sym(RinvT @ Rinv)
-        kron = (Winv[:, :, None, :, None] * Winv[:, None, :, None, :]).reshape(nb, 16, 16)
-        H = G.copy()
-        Hb = E @ kron @ E.T
-        for b in range(nb):
-            H[BODY_SIZE * b : BODY_SIZE * (b + 1), BODY_SIZE * b : BODY_SIZE * (b + 1)] += Hb[b]
-        try:
-            cH = linalg.cho_factor(H, lower=True)
-        except np.linalg.LinAlgError:
-            raise ConfigError("projection: the Newton system lost positive definiteness") from None
-        pair = lam[:, :, None] + lam[:, None, :]
-
-        def direction(M: np.ndarray) -> tuple[np.ndarray, ...]:
-            X = 2.0 * M / pair  # Lambda o X = M
-            dy = linalg.cho_solve(cH, -rd + adjoint(RinvT @ X @ Rinv))
-            dS = J(dy)
-            dSs = Rinv @ dS @ RinvT  # scaled: R^-1 dS R^-T
-            return dy, dSs, X - dSs  # dZ~ = X - dS~
-
-        def longest(dSs: np.ndarray, dZs: np.ndarray) -> float:
-            return min(_longest_step(lam, dSs), _longest_step(lam, dZs))
-
+        system = _ScaledNewtonSystem(G, S, Z, rd)
+        lam = system.lam
         L2 = np.zeros((nb, 4, 4))
-        idx = np.arange(4)
         L2[:, idx, idx] = lam * lam
-        _, dSa, dZa = direction(-L2)
-        a = min(1.0, longest(dSa, dZa))
+        _, dSa, dZa = system.direction(-L2)  # the affine (predictor) direction
+        a = min(1.0, system.longest(dSa, dZa))
         Lam = np.zeros((nb, 4, 4))
         Lam[:, idx, idx] = lam
         mu_aff = float(np.sum((Lam + a * dSa) * (Lam + a * dZa))) / n
         sigma = (mu_aff / mu) ** 3
-        dy, dSs, dZs = direction(sigma * mu * eye - L2 - _sym(dSa @ dZa))
-        a = min(1.0, STEP_FRACTION * longest(dSs, dZs))
+        dy, dSs, dZs = system.direction(sigma * mu * eye - L2 - _sym(dSa @ dZa))
+        a = min(1.0, STEP_FRACTION * system.longest(dSs, dZs))
         y = y + a * dy
-        S = J(y)
-        Z = _sym(Z + a * (RinvT @ dZs @ Rinv))  # dZ = R^-T dZ~ R^-1
+        S = _pseudo_inertias(y, nb)
+        Z = _sym(Z + a * (system.RinvT @ dZs @ system.Rinv))  # dZ = R^-T dZ~ R^-1
 
 
 def _cutting_plane_projection(
