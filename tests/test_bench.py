@@ -50,6 +50,7 @@ def test_bench_quick_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[s
                 "noisy_realtime_factor_sampled_1khz_record_every_sample",
                 "acceleration_based_realtime_factor_sampled_1khz",
                 "acceleration_based_controller_us", "compute_dynamics_us",
+                "projection_us", "projection_cuts_us", "projection_newton_steps",
                 "compute_dynamics_floor_us", "compute_dynamics_floor_ratio"):  # fmt: skip
         assert isinstance(r[key], float) and math.isfinite(r[key]) and r[key] > 0.0, key
     assert any("crba" in c for c in r["floor_controller_calls"])

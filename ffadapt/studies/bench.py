@@ -295,6 +295,8 @@ def _measure(
         record_dt=noisy.record_dt, **rtf,
     )  # fmt: skip
     dyn = _dynamics_timing(backend, case, settings)
+    say(f"[{backend}] the physical-consistency projection ...")
+    proj = _projection_timing(backend, settings)
     arms = []
     for n in settings.arms:
         say(f"[{backend}] timing the synthetic arm of {n} joints ...")
@@ -337,6 +339,7 @@ def _measure(
         "compute_dynamics_floor_ratio": dyn["compute_dynamics_us"]
         / dyn["compute_dynamics_floor_us"],
         **dyn,
+        **proj,
         "timings": t,
         "arms": arms,
         "scaling_exponents": exponents,
@@ -362,6 +365,58 @@ def _rival_timing(noisy: Any, settings: Settings) -> float:
     x = ctrl.initial_state(meas, ref)
     t = time_interleaved({"rival": lambda: ctrl.compute(meas, ref, x)}, settings)
     return float(t["rival"]["median_us"])
+
+
+def projection_problems(count: int = 4, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Projections as hard as the rivals' (:mod:`ffadapt.dynamics.consistency`): two bodies.
+
+    Metrics over 8 decades (the identifiers' information matrices span 1e7 and more), each
+    body's ``J`` with eigenvalues drawn in [-60, 80] (up to three negative: the projection
+    lands on a face where ``J`` loses ranks, where cutting planes need ~150 cuts).
+    """
+    from ..dynamics.consistency import parameters_from_pseudo_inertia
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        Q = np.linalg.qr(rng.normal(size=(20, 20)))[0]
+        G = Q @ np.diag(10.0 ** rng.uniform(-4.0, 4.0, 20)) @ Q.T
+        x = np.concatenate(
+            [
+                parameters_from_pseudo_inertia(U @ np.diag(rng.uniform(-60.0, 80.0, 4)) @ U.T)
+                for U in (np.linalg.qr(rng.normal(size=(4, 4)))[0] for _ in range(2))
+            ]
+        )
+        out.append((x, G))
+    return out
+
+
+def _projection_timing(backend: str, settings: Settings) -> dict[str, Any]:
+    """One projection [us] by the interior-point method of ``backend`` and by cutting planes.
+
+    Medians over :func:`projection_problems` (each sample projects all of them); the cutting
+    planes (Python, ~70 ms a projection) with at most five samples.
+    """
+    from ..dynamics.consistency import project_consistent
+
+    problems = projection_problems()
+    steps = [project_consistent(x, G, backend=backend).newton_steps for x, G in problems]
+
+    def run(method: str) -> Callable[[], None]:
+        def f() -> None:
+            for x, G in problems:
+                project_consistent(x, G, method=method, backend=backend)
+
+        return f
+
+    ip = time_interleaved({"ip": run("interior-point")}, settings)["ip"]["median_us"]
+    few = Settings(**{**settings.__dict__, "repeat": min(settings.repeat, 5)})
+    cuts = time_interleaved({"cuts": run("cuts")}, few)["cuts"]["median_us"]
+    return {
+        "projection_us": float(ip) / len(problems),
+        "projection_newton_steps": float(np.mean(steps)),
+        "projection_cuts_us": float(cuts) / len(problems),
+    }
 
 
 def _dynamics_timing(backend: str, case: Case, settings: Settings) -> dict[str, Any]:
@@ -556,6 +611,8 @@ def format_table(r: dict[str, Any]) -> str:
         row("compute_dynamics quantities, from Python", "compute_dynamics_us"),
         row("  their Pinocchio calls", "compute_dynamics_floor_us"),
         row("acceleration-based rival, one evaluation", "acceleration_based_controller_us"),
+        row("consistency projection, interior point", "projection_us"),
+        row("  the same, cutting planes (Python)", "projection_cuts_us"),
     ]  # fmt: skip
     for c in columns:
         lines += [
