@@ -164,6 +164,28 @@ def test_inertia_matches_crba_and_is_linear(
             )
 
 
+def test_inertia_derivatives_are_the_columns_of_the_linear_map(
+    robot: FreeFloatingRobot, reg: Regressor, rng: np.random.Generator
+) -> None:
+    """``dH/da_i`` = ``inertia(e_i) - H_known`` (an independent product per column), and
+    ``H_known + sum_i a_i dH/da_i = inertia(a)``; the leading rows alone are the same rows."""
+    for q, v in inverted_states(robot, rng, 5):
+        reg.update(q, v)
+        D = reg.inertia_derivatives()
+        assert D.shape == (20, reg.nv, reg.nv)
+        cols = np.stack([reg.inertia(e) - reg.H_known for e in np.eye(20)])
+        # entries ~1e3 with ~1e-16 relative round-off in both products
+        np.testing.assert_allclose(D, cols, rtol=0, atol=1e-13 * np.abs(cols).max())
+        a = random_parameters(rng)
+        H = reg.inertia(a)
+        np.testing.assert_allclose(
+            reg.H_known + np.tensordot(a, D, axes=1), H, rtol=0, atol=1e-13 * np.abs(H).max()
+        )
+        np.testing.assert_allclose(
+            reg.inertia_derivatives(6), D[:, :6], rtol=0, atol=1e-14 * np.abs(D).max()
+        )
+
+
 # --------------------------------------------------------------------------- Pinocchio's regressor
 
 

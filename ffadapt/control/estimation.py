@@ -526,8 +526,7 @@ def momentum_noise_covariance(
     H6 = regressor.inertia(a)[:6]
     S = (H6 * velocity_var[None, :]) @ H6.T
     if P is not None:
-        H6_known = regressor.H_known[:6]
-        B = np.stack([regressor.inertia(e)[:6] - H6_known for e in np.eye(a.size)])
+        B = regressor.inertia_derivatives(6)  # dH6/da_i
         w, V = np.linalg.eigh(0.5 * (P + P.T))
         L = V * np.sqrt(np.maximum(w, 0.0))  # P = L L^T
         U = np.einsum("im,iac->mac", L, B * np.sqrt(velocity_var)[None, None, :])

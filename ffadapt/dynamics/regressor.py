@@ -277,6 +277,24 @@ class Regressor:
         """
         return self._G.T.dot(a).reshape(len(self.bodies), 6, 6)
 
+    def inertia_derivatives(self, rows: int | None = None) -> np.ndarray:
+        """``dH/da_i`` (p, rows, 6+n): the first ``rows`` rows (default all) of each column's term.
+
+        ``H(a) = H_known + sum_i a_i dH/da_i`` (H is linear in ``a``), at the state of the last
+        :meth:`update`: ``dH/da_i = J_k^T I_k(e_i) J_k`` for the body ``k`` that parameter
+        ``i`` belongs to. Equal to ``inertia(e_i) - H_known`` to round-off, in one product.
+        """
+        nb, nv = len(self.bodies), self.nv
+        r = nv if rows is None else int(rows)
+        J = self._J2.reshape(nb, 6, nv)
+        # the basis inertias of body k: I_k(e_i) for its ten parameters i (block diagonal)
+        G = self._G.reshape(nb, 10, nb, 6, 6)  # G[k', j, k] is nonzero for k' == k only
+        out = np.empty((10 * nb, r, nv))
+        for k in range(nb):
+            Ik = G[k, :, k]  # (10, 6, 6)
+            np.matmul(J[k, :, :r].T, np.matmul(Ik, J[k]), out=out[10 * k : 10 * (k + 1)])
+        return out
+
     def inertia(self, a: np.ndarray) -> np.ndarray:
         """``H(q)`` (6+n, 6+n) with the uncertain parameters ``a`` (any value, physical or not).
 
