@@ -7,7 +7,13 @@ import pinocchio as pin
 import pytest
 from conftest import momentum_state
 
-from ffadapt.control.estimation import MomentumRLS, RLSSettings, gate
+from ffadapt.control.estimation import (
+    MomentumRLS,
+    RLSSettings,
+    gate,
+    momentum_noise_covariance,
+)
+from ffadapt.dynamics.momentum import root_to_world_momentum_map
 from ffadapt.exceptions import ConfigError
 
 
@@ -72,6 +78,39 @@ def test_forgetting_keeps_the_covariance_below_the_prior(practical, rng):
     Om, Om0 = est.information(s), np.diag(est.prior_std**-2.0)
     # Omega - Omega_0 >= 0 is a sum of PSD terms; round-off ~1e-16 of |Omega|
     assert np.linalg.eigvalsh(Om - Om0)[0] >= -1e-12 * np.abs(Om).max()
+
+
+def test_momentum_noise_covariance_is_its_definition(practical, rng):
+    """(R2): ``S = H6(a) Sigma_v H6(a)^T + sum_ij P_ij B_i Sigma_v B_j^T`` (``B_i`` the column
+    ``i`` of H6's linear map, here ``inertia(e_i) - H_known`` one by one), plus the floor on
+    the diagonal; ``X^-1 S X^-T`` in the world frame. The double sum written out is an
+    independent computation of the one product the function makes."""
+    reg = practical.regressor
+    for _ in range(3):
+        q, v = momentum_state(practical, rng)
+        reg.update(q, v)
+        var = rng.uniform(1e-6, 1e-4, reg.nv)
+        a = practical.a_true + rng.normal(size=20)
+        A = rng.normal(size=(20, 20))
+        P = 1e-2 * A @ A.T
+        H6 = reg.inertia(a)[:6]
+        B = [reg.inertia(e)[:6] - reg.H_known[:6] for e in np.eye(20)]
+        S = (H6 * var) @ H6.T
+        for i in range(20):
+            for j in range(20):
+                S += P[i, j] * (B[i] * var) @ B[j].T
+        floor = 1e-6 * np.trace(S) / 6.0
+        expected = S + floor * np.eye(6)
+        got = momentum_noise_covariance(reg, q, a, var, P=P, noise_floor=1e-6)
+        # entries ~1e2 x 1e-4 summed over 400 terms in another order
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+        X_inv = root_to_world_momentum_map(q[:7])
+        world = momentum_noise_covariance(reg, q, a, var, P=P, frame="world", noise_floor=0.0)
+        S_w = X_inv @ S @ X_inv.T
+        np.testing.assert_allclose(world, S_w, rtol=0, atol=1e-13 * np.abs(S_w).max())
+        plug_in = momentum_noise_covariance(reg, q, a, var, noise_floor=0.0)
+        P0 = (H6 * var) @ H6.T
+        np.testing.assert_allclose(plug_in, P0, rtol=0, atol=1e-14 * np.abs(P0).max())
 
 
 def test_gate_takes_the_estimate_where_informed_only():

@@ -526,11 +526,13 @@ def momentum_noise_covariance(
     H6 = regressor.inertia(a)[:6]
     S = (H6 * velocity_var[None, :]) @ H6.T
     if P is not None:
-        B = regressor.inertia_derivatives(6)  # dH6/da_i
-        w, V = np.linalg.eigh(0.5 * (P + P.T))
-        L = V * np.sqrt(np.maximum(w, 0.0))  # P = L L^T
-        U = np.einsum("im,iac->mac", L, B * np.sqrt(velocity_var)[None, None, :])
-        S += np.einsum("mac,mbc->ab", U, U)  # sum_ij P_ij B_i Sigma_v B_j^T
+        B = regressor.inertia_derivatives(6)  # B_i = dH6/da_i (p, 6, nv)
+        p, nv = B.shape[0], B.shape[2]
+        # sum_ij P_ij B_i Sigma_v B_j^T = sum_i (B_i Sigma_v) K_i^T with K_i = sum_j P_ij B_j:
+        # one (6, p nv) x (p nv, 6) product
+        BS = (B * velocity_var).transpose(1, 0, 2).reshape(6, p * nv)
+        K = (0.5 * (P + P.T)) @ B.reshape(p, 6 * nv)
+        S += BS @ K.reshape(p, 6, nv).transpose(1, 0, 2).reshape(6, p * nv).T
     if frame == "world":
         X_inv = root_to_world_momentum_map(q[:7])
         S = X_inv @ S @ X_inv.T
