@@ -44,6 +44,8 @@ from conftest import build_panda_chaser
 
 from ffadapt.cli import main
 from ffadapt.control import AdaptiveController, Measurement
+from ffadapt.control.compiled import CompiledTorqueLaw, controller_settings, torque_law_for
+from ffadapt.dynamics.compiled import make_regressor
 from ffadapt.exceptions import BackendUnavailable, ConfigError, StateError
 from ffadapt.scenarios import get_scenario, paper_scenario, practical_scenario, simulate
 from ffadapt.scenarios.catalog import PAPER_EXCITATION, SCENARIOS
@@ -220,7 +222,7 @@ def test_regressor_agrees(name, paper_chaser, panda_chaser, rng) -> None:
 
     robot = paper_chaser if name == "paper" else panda_chaser
     reg = Regressor(robot)
-    creg = compiled.make_regressor(reg)
+    creg = make_regressor(reg)
     for q, v in _random_states(robot, rng):
         v_r, a_r, a, u = (rng.normal(size=n) for n in (reg.nv, reg.nv, reg.n_params, reg.nv))
         reg.update(q, v)
@@ -270,6 +272,54 @@ def test_controller_evaluation_agrees(practical, rng, reading, adapt, nullspace)
             np.testing.assert_allclose(
                 oc[key], py, rtol=0, atol=1e-10 * max(1.0, np.abs(py).max()), err_msg=key
             )
+
+
+def test_compiled_torque_law_is_the_python_law(practical, rng) -> None:
+    """:class:`CompiledTorqueLaw`, the law the identifying controllers call: the Python law's
+    ControlOutput (its estimate the state's first p entries), as the evaluation above."""
+    law = practical.controller(adapt=False)
+    compiled_law = torque_law_for(law, "compiled")
+    assert isinstance(compiled_law, CompiledTorqueLaw) and torque_law_for(law, "python") is law
+    traj = practical.trajectory()
+    for k, (q, v) in enumerate(_random_states(practical.robot, rng)):
+        m, ref = Measurement(0.0, q, v), traj(0.3 + k)
+        state = law.initial_state(m, ref) * (1.0 + 0.01 * rng.normal(size=law.state_size()))
+        py, cc = law.compute(m, ref, state), compiled_law.compute(m, ref, state)
+        for key in ("tau", "state_derivative", "reference_velocity", "a_hat"):
+            x = getattr(py, key)
+            np.testing.assert_allclose(
+                getattr(cc, key), x, rtol=0, atol=1e-10 * max(1.0, np.abs(x).max()), err_msg=key
+            )
+    with pytest.raises(ConfigError, match="torque_law_backend"):
+        torque_law_for(law, "fortran")
+
+
+@pytest.mark.parametrize("label", ["acceleration_based", "momentum_identification"])
+def test_identifying_controllers_run_alike_with_the_cores_torque_law(label) -> None:
+    """An identifying controller whose torque law the core evaluates makes the run its Python
+    law makes (the Python loop both times): the acceleration-based rival to the strict
+    tolerances; the momentum identifier, which amplifies round-off (above), within 10 x its
+    own deviation under a one-ulp start (measured over 2 s: 6.6e-14 of the torque for the
+    rival; 6e-7 rad and 6e-2 of the torque for the identifier after its gate opens, as
+    under the one-ulp start)."""
+    sc = get_scenario("paper-noisy")
+
+    def run(backend, scenario=sc):
+        c = scenario.make_controller(label, torque_law_backend=backend)
+        assert (c.law is c.torque_law) == (backend == "python")
+        return simulate(scenario, controller=c, backend="python", duration=1.0).run
+
+    ra, rb = run("python"), run("compiled")
+    dev = deviations(ra, rb)
+    if label == "acceleration_based":
+        own = {key: 0.0 for key in dev}
+    else:
+        phi0 = np.array(sc.phi0, dtype=float)
+        phi0[3] = np.nextafter(phi0[3], np.inf)  # [rad] one ulp
+        own = deviations(ra, run("python", sc.replace(phi0=phi0)))
+    for key, tolerance in TOLERANCES.items():
+        if key in dev:
+            assert dev[key] <= max(tolerance, 10.0 * own[key]), (key, dev, own)
 
 
 @pytest.mark.parametrize("excited", [False, True])
@@ -455,7 +505,7 @@ def test_settings_cross_by_name(practical) -> None:
     """Each field of the core's settings holds the public attribute of the same name."""
     robot = practical.robot
     ctrl = practical.controller(reading="printed", adapt=False)
-    s = compiled.controller_settings(ctrl)
+    s = controller_settings(ctrl)
     for name in ("K_v", "Lambda", "Lambda_q", "Gamma_inv"):
         np.testing.assert_array_equal(getattr(s, name), getattr(ctrl.gains, name), err_msg=name)
     for name in ("a_hat0", "centering_mid", "centering_weight"):
@@ -510,9 +560,9 @@ def test_enumerations_cross_by_their_python_names() -> None:
 )
 def test_a_controller_setting_of_the_wrong_size_is_one_line(practical, field, value, message):
     ctrl = practical.controller()
-    s = compiled.controller_settings(ctrl)
+    s = controller_settings(ctrl)
     setattr(s, field, value)
-    reg = compiled.make_regressor(ctrl.regressor)
+    reg = make_regressor(ctrl.regressor)
     with pytest.raises(ConfigError, match=f"^{message}") as info:
         compiled.core().AdaptiveController(reg, s)
     assert "\n" not in str(info.value)
@@ -721,7 +771,7 @@ def test_bad_start_is_refused_before_entering_the_core(practical) -> None:
 
 def test_core_errors_are_ffadapt_errors(practical) -> None:
     """Bad input given straight to the core raises ffadapt exceptions, one line each."""
-    reg = compiled.make_regressor(practical.regressor)
+    reg = make_regressor(practical.regressor)
     with pytest.raises(ConfigError, match=r"^q: shape \(3,\) but expected \(14,\)$"):
         reg.update(np.zeros(3), np.zeros(13))
     from ffadapt.exceptions import CoreError, FFAdaptError

@@ -262,7 +262,7 @@ class AccelerationBasedController(IdentifyingController):
         prior_std: (p,) the prior standard deviations (default per body
             :data:`~ffadapt.control.estimation.DEFAULT_PRIOR_STD`).
         update_period: period of the estimate's update [s] (:class:`DynamicsRLSSettings`).
-        gate_threshold, apply_period, projection: as
+        gate_threshold, apply_period, projection, torque_law_backend: as
             :class:`~ffadapt.control.identifying.IdentifyingController`.
         sensor_latency: control periods between sampling and use of the measurements (the
             torque is aligned with it).
@@ -293,6 +293,7 @@ class AccelerationBasedController(IdentifyingController):
         nullspace_gain: float = 0.0,
         centering_gain: float = 0.0,
         regressor: Regressor | None = None,
+        torque_law_backend: str = "auto",
     ) -> None:
         """Build the torque law (adaptation off) and the estimator; check the settings.
 
@@ -322,6 +323,7 @@ class AccelerationBasedController(IdentifyingController):
             gate_threshold=gate_threshold,
             apply_period=apply_period,
             projection=projection,
+            torque_law_backend=torque_law_backend,
             torque_latency=sensor_latency,
             effort_limits=effort_limits,
         )

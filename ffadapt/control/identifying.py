@@ -43,6 +43,7 @@ from ..dynamics.consistency import project_consistent
 from ..exceptions import ConfigError
 from ..validation import check_flag, real, real_array
 from .adaptive import AdaptiveController
+from .compiled import torque_law_for
 from .controller import Controller, ControlOutput
 from .estimation import gate
 from .signals import Measurement, Reference
@@ -117,6 +118,11 @@ class IdentifyingController(Controller):
             a sample out of step, which biased the masses by 0.8 % with exact data.)
         effort_limits: (n,) the actuators' saturation [N m] (URDF order), so that the
             identifier is given the torque applied (the command clipped), or None.
+        torque_law_backend: who evaluates the torque law each sample: ``"python"`` (the law
+            itself, the specification), ``"compiled"`` (the core's copy of it,
+            :class:`~ffadapt.control.compiled.CompiledTorqueLaw`: the same numbers to
+            round-off, about a tenth of the cost) or ``"auto"`` (compiled where the core is
+            built).
 
     State: ``[a_u (p), phidot_r (n), identifier state, torque history ((1 + torque_latency)
     n, if the identifier uses torques), refreshes, informed directions, projections]``.
@@ -132,11 +138,14 @@ class IdentifyingController(Controller):
         projection: bool = True,
         torque_latency: int = 0,
         effort_limits: np.ndarray | None = None,
+        torque_law_backend: str = "auto",
     ) -> None:
         """Keep the torque law and the identifier; check the settings; lay out the state."""
         if not isinstance(torque_law, AdaptiveController) or torque_law.adapt:
             raise ConfigError("torque_law: expected an AdaptiveController with adapt=False")
         self.torque_law = torque_law
+        #: who evaluates the torque law: the Python law itself, or the core's copy of it
+        self.law = torque_law_for(torque_law, torque_law_backend)
         gate_threshold = real(gate_threshold, "gate_threshold")
         if not (np.isfinite(gate_threshold) and 0.0 < gate_threshold < 1.0):
             raise ConfigError(f"gate_threshold: {gate_threshold!r} must be in (0, 1)")
@@ -229,7 +238,7 @@ class IdentifyingController(Controller):
         state = np.asarray(state, dtype=float)
         if state.shape != (self._size,):
             raise ConfigError(f"state: shape {state.shape} but expected ({self._size},)")
-        out = self.torque_law.compute(measurement, reference, state[self._law])
+        out = self.law.compute(measurement, reference, state[self._law])
         new = state.copy()
         new[self._law] = state[self._law] + self.control_period * out.state_derivative
         tau = None
@@ -239,9 +248,14 @@ class IdentifyingController(Controller):
             following = history[1] if self.torque_latency else applied
             tau = 0.5 * (history[0] + following)
             new[self._tau] = np.vstack([history[1:], applied[None, :]]).ravel()
-        # the torque law has just updated the shared regressor at the measured (q, v)
+        # the Python torque law has just updated the shared regressor at the measured (q, v);
+        # the core's copy has its own
         new[self._est] = self.identifier.step(
-            measurement.q, measurement.v, state[self._est], tau=tau, update=False
+            measurement.q,
+            measurement.v,
+            state[self._est],
+            tau=tau,
+            update=self.law is not self.torque_law,
         )
         k = int(state[self._count]) + 1
         new[self._count] = k

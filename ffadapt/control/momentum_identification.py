@@ -35,7 +35,7 @@ class MomentumIdentificationController(IdentifyingController):
             (``gains.Gamma_inv`` is not used for adaptation; ``a_hat0`` is the planned model
             and the estimator's prior mean).
         settings: the estimator's :class:`~ffadapt.control.estimation.RLSSettings`.
-        gate_threshold, apply_period, projection: as
+        gate_threshold, apply_period, projection, torque_law_backend: as
             :class:`~ffadapt.control.identifying.IdentifyingController`.
         reading, dls_damping, nullspace_gain, centering_gain, regressor: the torque law's.
     """
@@ -55,6 +55,7 @@ class MomentumIdentificationController(IdentifyingController):
         nullspace_gain: float = 0.0,
         centering_gain: float = 0.0,
         regressor: Regressor | None = None,
+        torque_law_backend: str = "auto",
     ) -> None:
         """Build the torque law (adaptation off) and the estimator on its regressor."""
         law = AdaptiveController(
@@ -67,5 +68,6 @@ class MomentumIdentificationController(IdentifyingController):
             gate_threshold=gate_threshold,
             apply_period=apply_period,
             projection=projection,
+            torque_law_backend=torque_law_backend,
         )
         self.settings = settings

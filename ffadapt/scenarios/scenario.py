@@ -391,7 +391,7 @@ class Scenario:
             )  # fmt: skip
         noise = self.velocity_noise(period)
         if label == "momentum_identification":
-            controller_keys = ("gate_threshold", "apply_period", "projection")
+            controller_keys = ("gate_threshold", "apply_period", "projection", "torque_law_backend")
             kwargs = {k: options.pop(k) for k in controller_keys if k in options}
             # the first-moment rows' settings, for linear_rows="first-moment" (docs/studies.md)
             rls: dict[str, Any] = {

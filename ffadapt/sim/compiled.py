@@ -47,9 +47,10 @@ import pinocchio as pin
 
 from .. import _native
 from ..control.adaptive import AdaptiveController
+from ..control.compiled import make_controller
 from ..control.controller import Controller
 from ..control.signals import Measurement, Reference
-from ..dynamics.compiled import _check_structure, inverted_xml, make_regressor, raw_inertias
+from ..dynamics.compiled import _check_structure, inverted_xml, raw_inertias
 from ..exceptions import BackendUnavailable, ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import check_type
@@ -163,31 +164,6 @@ def resolve_backend(
 
 
 # --------------------------------------------------------------------------- the objects
-
-
-def controller_settings(ctrl: AdaptiveController) -> _core.ControllerSettings:
-    """The controller's gains and options, by name, as the Python class checked them."""
-    core()
-    g = ctrl.gains
-    s = _core.ControllerSettings()
-    s.K_v = np.asarray(g.K_v, dtype=float)
-    s.Lambda = np.asarray(g.Lambda, dtype=float)
-    s.Lambda_q = np.asarray(g.Lambda_q, dtype=float)
-    s.Gamma_inv = np.asarray(g.Gamma_inv, dtype=float)
-    s.a_hat0 = ctrl.a_hat0
-    s.adapt = ctrl.adapt
-    s.reading = ctrl.reading
-    s.dls_damping = ctrl.dls_damping
-    s.nullspace_gain = ctrl.nullspace_gain
-    s.centering_gain = ctrl.centering_gain
-    s.centering_mid = ctrl.centering_mid
-    s.centering_weight = ctrl.centering_weight
-    return s
-
-
-def make_controller(ctrl: AdaptiveController) -> _core.AdaptiveController:
-    """The core's controller for an :class:`~ffadapt.control.AdaptiveController`."""
-    return _core.AdaptiveController(make_regressor(ctrl.regressor), controller_settings(ctrl))
 
 
 def circle_settings(traj: InclinedCircle) -> _core.CircleSettings:

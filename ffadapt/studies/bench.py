@@ -467,7 +467,8 @@ def compiled_items(case: Case, with_sampled: bool = True) -> dict[str, Callable[
     ``timer(calls)`` runs ``calls`` calls in a C++ loop and returns the time of one [s] (no
     Python call is timed).
     """
-    from ..sim.compiled import CompiledSimulator, make_controller, make_plant, make_regressor
+    from ..dynamics.compiled import make_regressor
+    from ..sim.compiled import CompiledSimulator, make_controller, make_plant
     from ..sim.settings import RunSettings
 
     q, v, t = case.q, case.v, case.t
