@@ -1,5 +1,6 @@
 """Control: the :class:`Controller` interface and its signals (:class:`Measurement`,
-:class:`Reference`), the paper's adaptive controller and its baseline, the rivals, the gains.
+:class:`Reference`), the paper's adaptive controller and its baseline, the rivals, the gains,
+and the paper's torque law evaluated by the compiled core (:mod:`ffadapt.control.compiled`).
 
 Imports only :mod:`ffadapt.dynamics`, :mod:`ffadapt.robot` and the foundation.
 """  # noqa: D205
