@@ -140,12 +140,7 @@ def pseudo_inertia_eigenvalues(a: np.ndarray, n_bodies: int | None = None) -> np
     """
     a = np.asarray(a, dtype=float)
     nb = _bodies(a, n_bodies)
-    return np.array(
-        [
-            np.linalg.eigvalsh(pseudo_inertia(a[BODY_SIZE * b : BODY_SIZE * (b + 1)]))
-            for b in range(nb)
-        ]
-    )
+    return np.linalg.eigvalsh(_pseudo_inertias(a, nb))
 
 
 def is_consistent(
