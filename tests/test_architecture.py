@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import ast
 import importlib
+import json
 import os
 import subprocess
 import sys
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -157,27 +157,66 @@ def test_the_checks_see_a_violation() -> None:
     assert "ffadapt.control.signals" in g["ffadapt.sim.trajectory"]
 
 
+#: the import server of the test below: third-party libraries first (what every child would
+#: import anyway), then one forked child per module that imports it into a process where no
+#: ffadapt module is loaded yet
+_IMPORT_SERVER = r"""
+import importlib, json, os, sys
+for lib in ("numpy", "scipy.linalg", "scipy.optimize", "scipy.signal", "pinocchio",
+            "matplotlib.figure", "yourdfpy", "trimesh", "tqdm", "meshcat", "dask"):
+    try:
+        importlib.import_module(lib)
+    except ImportError:
+        pass
+assert not any(m == "ffadapt" or m.startswith("ffadapt.") for m in sys.modules)
+names, jobs, running, failed = json.loads(sys.argv[1]), int(sys.argv[2]), {}, {}
+def reap():
+    pid, status = os.wait()
+    name, r = running.pop(pid)
+    err = os.read(r, 65536).decode(errors="replace").strip()
+    os.close(r)
+    if status != 0:
+        failed[name] = err or f"exit status {status}"
+for name in names:
+    while len(running) >= jobs:
+        reap()
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(r)
+        try:
+            importlib.import_module(name)
+        except BaseException as e:
+            os.write(w, f"{type(e).__name__}: {e}".encode())
+            os._exit(1)
+        os._exit(0)
+    os.close(w)
+    running[pid] = (name, r)
+while running:
+    reap()
+print(json.dumps(failed))
+"""
+
+
 @pytest.mark.slow
 def test_every_module_imports_alone_in_a_fresh_interpreter() -> None:
-    """One interpreter per module (a circle that only a certain import order hides fails
-    here, as `from ffadapt.urdf_compose import mount_arm` did in 0.2)."""
+    """Each module imported first in a process where no ffadapt module is loaded (a circle
+    that only a certain import order hides fails here, as `from ffadapt.urdf_compose import
+    mount_arm` did in 0.2). One interpreter imports the third-party libraries once and forks
+    a child per module; a child imports only ffadapt's modules, as a fresh interpreter would."""
     names = [n for n in modules() if not n.endswith("__main__")]
     env = {**os.environ, "PYTHONWARNINGS": "error::DeprecationWarning:ffadapt"}
-
-    def run(name: str) -> tuple[str, str]:
-        r = subprocess.run(
-            [sys.executable, "-c", f"import {name}"],
-            capture_output=True,
-            text=True,
-            env=env,
-            cwd=ROOT.parent,
-            timeout=300,
-        )
-        return name, "" if r.returncode == 0 else (r.stderr.strip().splitlines() or ["?"])[-1]
-
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        failed = [f"{n}: {err}" for n, err in pool.map(run, names) if err]
-    assert not failed, "\n".join(failed)
+    r = subprocess.run(
+        [sys.executable, "-c", _IMPORT_SERVER, json.dumps(names), str(os.cpu_count() or 2)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT.parent,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    failed = json.loads(r.stdout.strip().splitlines()[-1])
+    assert len(names) > 50 and not failed, "\n".join(f"{n}: {e}" for n, e in failed.items())
 
 
 @pytest.mark.parametrize(
