@@ -104,6 +104,15 @@ def _first_line(e: BaseException) -> str:
     return text[:200]
 
 
+def _raised(what: str, e: BaseException, t: float) -> _Stop:
+    """The ``controller_error`` stop for ``what`` (a hook, the output) that raised ``e``."""
+    return _Stop(
+        "controller_error",
+        f"controller error at t = {t:.6g} s: {what} raised {type(e).__name__}"
+        + (f": {_first_line(e)}" if str(e) else ""),
+    )
+
+
 class _Stop(Exception):
     """Ends a run early with a message and its category (a run file's ``stop_reason``)."""
 
@@ -170,11 +179,7 @@ def call_controller(
     except _Stop:
         raise
     except Exception as e:  # an output whose attributes raise when they are read
-        raise _Stop(
-            "controller_error",
-            f"controller error at t = {t:.6g} s: its output raised {type(e).__name__}"
-            + (f": {_first_line(e)}" if str(e) else ""),
-        ) from e
+        raise _raised("its output", e, t) from e
 
 
 def _checked_output(out: object, t: float, n: int, x_shape: tuple[int, ...]) -> ControlOutput:
@@ -229,11 +234,7 @@ def _ask(controller: Controller, hook: str, state: np.ndarray, t: float) -> obje
     try:
         return getattr(controller, hook)(state.copy())
     except Exception as e:
-        raise _Stop(
-            "controller_error",
-            f"controller error at t = {t:.6g} s: {hook} raised {type(e).__name__}"
-            + (f": {_first_line(e)}" if str(e) else ""),
-        ) from e
+        raise _raised(hook, e, t) from e
 
 
 def checked_estimate(
@@ -654,11 +655,7 @@ class Simulator:
         except SingularityError as e:
             raise _Stop("singularity", f"stopped at t = 0 s: {e}") from e
         except Exception as e:
-            raise _Stop(
-                "controller_error",
-                f"controller error at t = 0 s: initial_state raised {type(e).__name__}"
-                + (f": {_first_line(e)}" if str(e) else ""),
-            ) from e
+            raise _raised("initial_state", e, 0.0) from e
         a = real_array(x)
         if a is None or a.shape != (self.state_size,):
             shape = a.shape if a is not None else type(x).__name__
