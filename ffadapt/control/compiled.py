@@ -7,8 +7,8 @@ inside its own loop. :class:`CompiledTorqueLaw` calls it from Python with the
 :class:`~ffadapt.control.Controller` interface, for controllers that evaluate the paper's law
 as one part of their own (the identifying controllers of
 :mod:`ffadapt.control.identifying`): the same torque, state rate and reference velocity as
-the Python law to round-off (1e-12 relative, ``tests/test_compiled_pieces.py``), at a tenth
-of its cost. The Python class stays the specification.
+the Python law to round-off (held to 1e-10 relative in ``tests/test_compiled.py``), at a
+tenth of its cost. The Python class stays the specification.
 """
 
 from __future__ import annotations
