@@ -2,7 +2,7 @@
 
     python scripts/identification_report.py              # both parts
     python scripts/identification_report.py --skip-noisy # the identifiability table only
-    python scripts/identification_report.py --online     # and three closed-loop runs
+    python scripts/identification_report.py --online     # and ten closed-loop runs
     python scripts/identification_report.py --tumbling   # and the tumbling target
 
 Part 1: ``practical`` and ``paper-excited`` (the paper's law, exact measurements, 32 s):
@@ -102,23 +102,33 @@ def noisy_fits() -> None:
               f"{np.round(com, 1)} mm, weighted {w:.4f}", flush=True)  # fmt: skip
 
 
-def online(angular_std: float) -> None:
-    """``momentum_identification`` with first-moment rows, closed loop (x1, seed 0, 32 s)."""
-    sc = get_scenario("paper-noisy").replace(sensor_seed=0)
-    a = sc.a_true
-    ctrl = sc.make_controller("momentum_identification", linear_rows="first-moment",
-                              angular_std=angular_std)  # fmt: skip
+def _online_row(seed: int, planned: str) -> dict[str, Any]:
+    from ffadapt.studies.rivals import RunSpec, run_row
+
+    spec = RunSpec(label="momentum_identification", scale=1.0, planned=planned, seed=seed,
+                   options={"linear_rows": "first-moment"})  # fmt: skip
+    return run_row(spec)
+
+
+def online() -> None:
+    """``momentum_identification`` on the first-moment rows, closed loop: x1, seeds 0-4, both
+    planned models, 32 s each (the study's runs, on two processes)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [(seed, planned) for planned in ("paper", "above") for seed in range(5)]
     t0 = time.perf_counter()
-    res = ffadapt.simulate(sc, controller=ctrl, record_dt=0.01)
-    run = res.run
-    e = run.a_identified[-1]
-    err = np.linalg.norm(run.ee_pose[:, :3] - run.ee_pose_des[:, :3], axis=1)
-    last = run.t >= run.t[-1] - 1.0
-    wall = time.perf_counter() - t0
-    print(f"== online first-moment rows, angular_std {angular_std} ({wall:.0f} s)"
-          f": {'complete' if res.complete else res.message}; final-second RMS "
-          f"{1e3 * np.sqrt(np.mean(err[last] ** 2)):.2f} mm; identified masses "
-          f"{e[0]:.2f} {e[10]:.2f} kg, weighted {weighted_parameter_error(e, a):.4f}")  # fmt: skip
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        rows = list(pool.map(_online_row, *zip(*jobs)))
+    print(f"== online first-moment rows, x1 ({time.perf_counter() - t0:.0f} s wall)")
+    for (seed, planned), r in zip(jobs, rows):
+        end = "complete" if r["complete"] else f"stop at {r['t_end']:.1f} s ({r['stop_reason']})"
+        rms = 1e3 * r["final_second_rms_position_error"], 1e3 * r["rms_position_error"]
+        masses = r["identified_base_mass"], r["identified_target_mass"]
+        com = 1e3 * r["identified_base_com_error"], 1e3 * r["identified_target_com_error"]
+        print(f"{planned:5s} seed {seed}: {end}; final-second / whole-run RMS {rms[0]:.1f} / "
+              f"{rms[1]:.1f} mm; identified masses {masses[0]:.2f} {masses[1]:.2f} kg, CoM "
+              f"errors {com[0]:.1f} {com[1]:.1f} mm, weighted "
+              f"{r['identified_weighted_parameter_error']:.4f}", flush=True)  # fmt: skip
 
 
 def tumbling() -> None:
@@ -156,8 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.tumbling:
         tumbling()
     if args.online:
-        for angular_std in (0.0, 0.7, 3.0):
-            online(angular_std)
+        online()
     return 0
 
 

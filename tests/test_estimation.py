@@ -206,6 +206,6 @@ def test_noise_free_sensors_build_every_identifier():
     assert ctrl.identifier.settings.position_std == 0.0
     first = quiet.make_controller("momentum_identification", linear_rows="first-moment")
     q, v = momentum_state(quiet, np.random.default_rng(0))
-    quiet.regressor.update(q, v)
-    S = first.identifier.noise_covariance(q, first.identifier.initial_state())
-    assert np.all(np.linalg.eigvalsh(S) > 0)
+    ident = first.identifier  # weights from the residual, floored (no noise model)
+    s = ident.step(q, v, ident.initial_state())
+    assert np.all(np.isfinite(ident.estimate(s))) and np.all(np.isfinite(ident.covariance(s)))

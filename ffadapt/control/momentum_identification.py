@@ -4,7 +4,9 @@ estimates.
 Torque: eqs. (9)-(12) of the paper (the exact reading of
 :class:`~ffadapt.control.AdaptiveController`, its update law (13) off) with the applied
 estimate. Estimate: the recursive estimator of :mod:`ffadapt.control.estimation` on the
-causally filtered momentum rows, once per control sample — no torque, no acceleration —
+causally filtered momentum rows, or with ``linear_rows="first-moment"`` the least squares of
+:mod:`ffadapt.control.first_moment` on the first-moment rows re-solved from their sufficient
+statistics, once per control sample — no torque, no acceleration —
 gated and made physically consistent every ``apply_period``
 (:class:`~ffadapt.control.identifying.IdentifyingController`, which says how, and what it does
 to the Lyapunov argument: none is certified).
@@ -23,6 +25,7 @@ from ..dynamics.regressor import Regressor
 from ..robot.model import FreeFloatingRobot
 from .adaptive import AdaptiveController
 from .estimation import MomentumRLS, RLSSettings
+from .first_moment import FirstMomentLS
 from .gains import Gains
 from .identifying import DEFAULT_APPLY_PERIOD, DEFAULT_GATE_THRESHOLD, IdentifyingController
 
@@ -62,9 +65,10 @@ class MomentumIdentificationController(IdentifyingController):
             robot, gains, a_hat0, adapt=False, reading=reading, dls_damping=dls_damping,
             nullspace_gain=nullspace_gain, centering_gain=centering_gain, regressor=regressor,
         )  # fmt: skip
+        estimator = FirstMomentLS if settings.linear_rows == "first-moment" else MomentumRLS
         super().__init__(
             law,
-            MomentumRLS(law.regressor, settings, law.a_hat0),
+            estimator(law.regressor, settings, law.a_hat0),
             gate_threshold=gate_threshold,
             apply_period=apply_period,
             projection=projection,
