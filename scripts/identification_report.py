@@ -122,12 +122,15 @@ def online() -> None:
     print(f"== online first-moment rows, x1 ({time.perf_counter() - t0:.0f} s wall)")
     for (seed, planned), r in zip(jobs, rows):
         end = "complete" if r["complete"] else f"stop at {r['t_end']:.1f} s ({r['stop_reason']})"
-        rms = 1e3 * r["final_second_rms_position_error"], 1e3 * r["rms_position_error"]
-        masses = r["identified_base_mass"], r["identified_target_mass"]
-        com = 1e3 * r["identified_base_com_error"], 1e3 * r["identified_target_com_error"]
-        print(f"{planned:5s} seed {seed}: {end}; final-second / whole-run RMS {rms[0]:.1f} / "
-              f"{rms[1]:.1f} mm; identified masses {masses[0]:.2f} {masses[1]:.2f} kg, CoM "
-              f"errors {com[0]:.1f} {com[1]:.1f} mm, weighted "
+
+        def mm(x: Any) -> str:  # a figure in mm; "n/a" where the row has none (no mass)
+            return "n/a" if x is None or not np.isfinite(x) else f"{1e3 * x:.1f}"
+
+        rms = mm(r["final_second_rms_position_error"]), mm(r["rms_position_error"])
+        com = mm(r["identified_base_com_error"]), mm(r["identified_target_com_error"])
+        print(f"{planned:5s} seed {seed}: {end}; final-second / whole-run RMS {rms[0]} / "
+              f"{rms[1]} mm; identified masses {r['identified_base_mass']:.2f} "
+              f"{r['identified_target_mass']:.2f} kg, CoM errors {com[0]} {com[1]} mm, weighted "
               f"{r['identified_weighted_parameter_error']:.4f}", flush=True)  # fmt: skip
 
 

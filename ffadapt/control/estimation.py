@@ -364,13 +364,8 @@ class MomentumRLS:
         """``(W0, A, q)`` of this sample: (M1)/(M2), or (F1) at the delayed pose ``q``."""
         if not self.first_moment:
             return (*self.rows.rows(q, v, frame=self.frame, update=update), q)
-        if self._delay:  # the pose of `pose_delay` samples ago, with the joints of now
-            buf = state[self._poses]
-            poses = buf[:-1].reshape(self._delay, 7)
-            if not buf[-1]:  # the first sample: as if at rest before it
-                poses = np.repeat(q[None, :7], self._delay, axis=0)
-            new[self._poses] = np.concatenate([poses[1:].ravel(), q[:7], [1.0]])
-            q = np.concatenate([poses[0], q[7:]])
+        if self._delay:
+            q, new[self._poses] = delayed_pose(q, state[self._poses], self._delay)
             update = True
         W, A = self.rows.rows(q, v, frame="world", update=update)
         S = pin.skew(self.centre_of_mass(state))
@@ -441,6 +436,23 @@ class MomentumRLS:
         new[self._r] = r_new
         new[self._x] = x_new
         return new
+
+
+def delayed_pose(q: np.ndarray, buffer: np.ndarray, delay: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pose of ``delay`` samples ago with the joints of now, and the buffer's next value.
+
+    Args:
+        q: (7+n,) this sample's configuration.
+        buffer: (7 delay + 1,) the last ``delay`` poses (oldest first), then a flag: filled.
+        delay: samples (>= 1).
+
+    Returns:
+        ``(q_delayed, new_buffer)``; before the first sample, as if at rest at ``q``'s pose.
+    """
+    poses = buffer[:-1].reshape(delay, 7)
+    if not buffer[-1]:
+        poses = np.repeat(q[None, :7], delay, axis=0)
+    return np.concatenate([poses[0], q[7:]]), np.concatenate([poses[1:].ravel(), q[:7], [1.0]])
 
 
 def root_covariance(R: np.ndarray, prior_std: np.ndarray) -> np.ndarray:

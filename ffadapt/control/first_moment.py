@@ -78,7 +78,7 @@ import pinocchio as pin
 from ..dynamics.momentum import MomentumRegressor
 from ..dynamics.regressor import Regressor
 from ..exceptions import ConfigError
-from .estimation import DEFAULT_PRIOR_STD, FIRST_MOMENT_PRIOR_STD, RLSSettings
+from .estimation import DEFAULT_PRIOR_STD, FIRST_MOMENT_PRIOR_STD, RLSSettings, delayed_pose
 from .filters import CausalFilter
 
 #: reweightings per update while the estimate still moves (relative change in scaled units)
@@ -266,13 +266,8 @@ class FirstMomentLS:
                 ``q`` (ignored when the pose is delayed: the rows are then at another pose).
         """
         new = np.array(state, dtype=float, copy=True)
-        if self._delay:  # the pose of `pose_delay` samples ago, with the joints of now
-            buf = state[self._poses]
-            poses = buf[:-1].reshape(self._delay, 7)
-            if not buf[-1]:  # the first sample: as if at rest before it
-                poses = np.repeat(q[None, :7], self._delay, axis=0)
-            new[self._poses] = np.concatenate([poses[1:].ravel(), q[:7], [1.0]])
-            q = np.concatenate([poses[0], q[7:]])
+        if self._delay:
+            q, new[self._poses] = delayed_pose(q, state[self._poses], self._delay)
             update = True
         u_f, new[self._zi] = self.filter.step(self.raw_rows(q, v, update), state[self._zi])
         k = int(state[self._samples])
