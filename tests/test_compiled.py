@@ -148,11 +148,12 @@ def deviations(a, b) -> dict[str, float]:
     return out
 
 
-def both_runs(sc, controller, **settings):
+def both_runs(sc, controller, derived=True, **settings):
     """Simulate on both backends; the same rows, stop, keys and derived arrays; the two runs.
 
     ``controller``: options of the scenario's own controller (a dict), or a function of the
-    scenario that makes one (a new one per backend).
+    scenario that makes one (a new one per backend). ``derived=False``: the caller checks the
+    clearance and excitation itself (a controller that amplifies round-off).
     """
     runs = {}
     for backend in ("python", "compiled"):
@@ -174,8 +175,9 @@ def both_runs(sc, controller, **settings):
     # functions of the recorded states. The clearance is coal's GJK distance, converged to
     # its own tolerance (1e-6 m): states equal to 1e-12 give distances equal to ~1e-8 m; the
     # excitation is a smooth function of states and their differences
-    np.testing.assert_allclose(ra.clearance, rb.clearance, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(ra.excitation, rb.excitation, rtol=1e-6, atol=1e-9)
+    if derived:
+        np.testing.assert_allclose(ra.clearance, rb.clearance, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(ra.excitation, rb.excitation, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(ra.ee_pose_des, rb.ee_pose_des, rtol=0, atol=1e-15)
     return ra, rb
 
@@ -408,18 +410,27 @@ def test_momentum_rivals_agree_as_closely_as_the_python_loop_with_itself(name, l
     Both estimators amplify round-off: the Python loop started one ulp away on one joint
     angle (about 1e-16 rad) differs from itself, within one second, by up to 6e-7 rad,
     6e-2 of the largest torque and 2e-5 in the estimate (momentum identification on
-    ``paper-noisy``: least squares on noisy rows, an estimate gated by its posterior); the
+    ``paper-noisy``: least squares on noisy rows, an estimate gated by its posterior; the
+    clearance, a function of the states, by up to 6e-5 m); the
     two backends' plants differ by round-off too. So each deviation between the backends
     must be within the strict tolerance or within 10 x the Python loop's own deviation
     under that one-ulp start, whichever is larger (measured: 0.2 to 1.7 x).
     """
     sc = get_scenario(name)
     make = lambda s: s.make_controller(label, s.control_rate)  # noqa: E731
-    ra, rb = both_runs(sc, make, duration=1.0)
+    ra, rb = both_runs(sc, make, derived=False, duration=1.0)
     phi0 = np.array(sc.phi0, dtype=float)
     phi0[3] = np.nextafter(phi0[3], np.inf)  # [rad] one ulp
     perturbed = simulate(sc.replace(phi0=phi0), controller=make(sc), backend="python", duration=1.0)
     dev, own = deviations(ra, rb), deviations(ra, perturbed.run)
+    for key, rtol, atol in (("clearance", 0.0, 1e-6), ("excitation", 1e-6, 1e-9)):
+        x, y, z = (np.asarray(getattr(r, key)) for r in (ra, rb, perturbed.run))
+        assert np.array_equal(np.isnan(x), np.isnan(y)), key  # functions of the states
+        if np.isnan(x).all():  # the excitation's window is longer than the run
+            continue
+        dev[key], own[key] = (float(np.nanmax(np.abs(x - w))) for w in (y, z))
+        strict = atol + rtol * float(np.nanmax(np.abs(x)))
+        assert dev[key] <= max(strict, 10.0 * own[key]), (key, dev, own)
     assert ("a_identified" in dev) == (
         label == "momentum_identification" or name == "paper-tumbling"
     )

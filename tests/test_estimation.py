@@ -202,10 +202,12 @@ def test_noise_free_sensors_build_every_identifier():
 
     sc = get_scenario("paper-noisy")
     quiet = sc.replace(sensors=sc.sensors.scaled(0.0))
-    ctrl = quiet.make_controller("momentum_identification")
-    assert ctrl.identifier.settings.position_std == 0.0
-    first = quiet.make_controller("momentum_identification", linear_rows="first-moment")
     q, v = momentum_state(quiet, np.random.default_rng(0))
-    ident = first.identifier  # weights from the residual, floored (no noise model)
+    ctrl = quiet.make_controller("momentum_identification")  # the first-moment rows
+    assert ctrl.identifier.settings.position_std == 0.0
+    ident = ctrl.identifier  # weights from the residual, floored (no noise model)
     s = ident.step(q, v, ident.initial_state())
     assert np.all(np.isfinite(ident.estimate(s))) and np.all(np.isfinite(ident.covariance(s)))
+    rows = quiet.make_controller("momentum_identification", linear_rows="momentum").identifier
+    quiet.regressor.update(q, v)
+    assert np.all(np.linalg.eigvalsh(rows.noise_covariance(q, rows.initial_state())) > 0)

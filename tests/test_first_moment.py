@@ -9,7 +9,7 @@ import pytest
 from conftest import momentum_state
 from scipy import signal
 
-from ffadapt.control.estimation import RLSSettings, gate
+from ffadapt.control.estimation import MomentumRLS, RLSSettings
 from ffadapt.control.first_moment import FirstMomentLS
 from ffadapt.exceptions import ConfigError
 
@@ -102,8 +102,10 @@ def test_normal_equations_are_the_weighted_rows_about_the_centre_of_mass(practic
     e_A = np.array([K @ (z[3:] @ xt) for z in Z])
     y2 = np.array([[z[m, -1] ** 2 for m in range(6)] for z in Z]).mean(0)
     floor_F, floor_A = 1e-12 * y2[:3].mean(), 1e-12 * y2[3:].mean()
-    w_F = est.noise_gain / ((e_F**2).sum(1).mean() / 3.0 + floor_F)
-    W_A = est.noise_gain * np.linalg.inv(e_A.T @ e_A / len(Z) + floor_A * np.eye(3))
+    dof = 1.0 - est.d / (6.0 * len(Z) * est.noise_gain)  # 6 rows, d unknowns
+    assert 0 < dof and est.residual_dof(len(Z)) == pytest.approx(dof, rel=1e-14)
+    w_F = dof * est.noise_gain / ((e_F**2).sum(1).mean() / 3.0 + floor_F)
+    W_A = dof * est.noise_gain * np.linalg.inv(e_A.T @ e_A / len(Z) + floor_A * np.eye(3))
     m = est.mass_functional()
     N_F = sum(z[:3].T @ z[:3] for z in Z)
     expected = w_F * (N_F - est.translation_noise(s) * np.outer(m, m)) + sum(
@@ -133,26 +135,49 @@ def test_the_translation_noise_is_the_least_ratio(practical, rng):
         assert x @ N @ x / (m @ x) ** 2 >= lam * (1 - 1e-9)
 
 
-def test_an_implausible_estimate_keeps_the_prior_under_the_gate(practical):
-    est = FirstMomentLS(practical.regressor, _settings(), practical.a_nominal)
-    s = est.initial_state()
-    s[est._P] = np.diag((1e-3 * est.prior_std) ** 2).ravel()  # as if well informed
-    s[est._x.start + 10] = -5.0  # the target's mass
-    assert not est.plausible(s)
-    assert np.array_equal(est.covariance(s), np.diag(est.prior_std**2))
-    x_g, informed = gate(est.estimate(s), est.x0, est.covariance(s), est.prior_std, 0.1)
-    assert informed == 0 and np.allclose(x_g, est.x0)
-
-
-def test_the_momentum_identifier_takes_it_with_first_moment_rows():
+def test_an_implausible_estimate_leaves_the_applied_one_as_it_is():
+    """A mass that is not positive: the identifying controller keeps what it applies."""
     from ffadapt.scenarios import get_scenario
 
     sc = get_scenario("paper-noisy")
-    assert isinstance(
-        sc.make_controller("momentum_identification", linear_rows="first-moment").identifier,
-        FirstMomentLS,
-    )
-    assert not isinstance(sc.make_controller("momentum_identification").identifier, FirstMomentLS)
+    ctrl = sc.make_controller("momentum_identification", linear_rows="first-moment")
+    est = ctrl.identifier
+    s = est.initial_state()
+    s[est._P] = np.diag((1e-3 * est.prior_std) ** 2).ravel()  # as if well informed
+    s[est._x] = est.x0 + 1e-3 * est.prior_std
+    assert est.plausible(s)
+    applied, informed, _ = ctrl._applied(s, est.x0[:20])
+    assert informed == est.d and not np.allclose(applied, est.x0[:20])
+    s[est._x.start + 10] = -5.0  # the target's mass
+    assert not est.plausible(s)
+    previous = sc.a_true.copy()
+    applied, informed, projected = ctrl._applied(s, previous)
+    assert applied is previous and informed == 0 and not projected
+
+
+def test_the_momentum_identifier_takes_it_unless_told_or_moving():
+    from ffadapt.scenarios import get_scenario
+
+    sc = get_scenario("paper-noisy")
+    assert isinstance(sc.make_controller("momentum_identification").identifier, FirstMomentLS)
+    rows = sc.make_controller("momentum_identification", linear_rows="momentum").identifier
+    assert isinstance(rows, MomentumRLS)
+    # a linear momentum at the start moves the first moment: the momentum rows then
+    tumbling = get_scenario("paper-tumbling")
+    assert isinstance(tumbling.make_controller("momentum_identification").identifier, FirstMomentLS)
+    h = tumbling.initial_momentum.copy()
+    h[:3] = (0.1, 0.0, 0.0)
+    moving = tumbling.replace(initial_momentum=h)
+    assert isinstance(moving.make_controller("momentum_identification").identifier, MomentumRLS)
+
+
+def test_the_rows_get_no_weight_until_they_outnumber_the_unknowns(practical):
+    est = FirstMomentLS(practical.regressor, _settings(), practical.a_nominal)  # 1 Hz, 1 kHz
+    g = est.noise_gain  # ~2.2e-3: one independent sample per ~450
+    assert 2e-3 < g < 2.5e-3
+    first = est.d / (6.0 * g)  # samples: ~2 s
+    assert est.residual_dof(0.0) == 0.0 and est.residual_dof(0.99 * first) == 0.0
+    assert est.residual_dof(2.0 * first) == pytest.approx(0.5, rel=1e-12)
 
 
 def test_bad_input_is_refused(practical):

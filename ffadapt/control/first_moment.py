@@ -56,10 +56,13 @@ weighted by the current residual — which a fixed-size memory gives exactly:
    coordinates), so they are eliminated first by their Schur complement, whose block is well
    conditioned; the parameters' system is then solved in prior-scaled coordinates by
    Cholesky. The residual's variance is floored at 1e-12 of the rows' mean square, so that
-   exact data (round-off residuals) still give a well-conditioned system.
-4. While the estimate gives an uncertain body a mass that is not positive, its covariance
-   is reported as the prior's (:meth:`FirstMomentLS.covariance`): such an estimate is the
-   errors in variables of little motion, not information, and a gate keeps the planned model.
+   exact data (round-off residuals) still give a well-conditioned system, and corrected for
+   its degrees of freedom (:meth:`FirstMomentLS.residual_dof`): until the rows hold more
+   independent rows than unknowns they get no weight, and the estimate is the prior's.
+4. An estimate that gives an uncertain body a mass that is not positive is the errors in
+   variables of little motion, not information: :meth:`FirstMomentLS.plausible` says so,
+   and the identifying controller then keeps the estimate it applies
+   (:class:`~ffadapt.control.identifying.IdentifyingController`).
 
 With exact measurements the residual is round-off and the solution is the rows' exact
 least-squares solution (4 s of the practical circle: masses to 4e-9, weighted error 3e-9,
@@ -192,18 +195,11 @@ class FirstMomentLS:
         return state[self._x]
 
     def covariance(self, state: np.ndarray) -> np.ndarray:
-        """(d, d) the posterior covariance ``P`` of (S2) at the last update.
-
-        The prior's while the estimate gives an uncertain body a mass that is not positive:
-        such an estimate is the errors in variables of little motion (step 3), not
-        information, and with the prior's covariance a gate keeps the prior mean.
-        """
-        if not self.plausible(state):
-            return np.diag(self.prior_std**2)
+        """(d, d) the posterior covariance ``P`` of (S2) at the last update."""
         return state[self._P].reshape(self.d, self.d)
 
     def plausible(self, state: np.ndarray) -> bool:
-        """Whether every uncertain body of the estimate has a positive mass."""
+        """Whether every uncertain body of the estimate has a positive mass (step 4)."""
         return bool(np.all(self.estimate(state)[: self.p : 10] > 0))
 
     def momentum(self, state: np.ndarray) -> np.ndarray:
@@ -351,7 +347,20 @@ class FirstMomentLS:
         m = self.mass_functional()
         K = np.hstack([np.eye(3), -pin.skew(c)])
         N_A = np.einsum("mn,manb->ab", K.T @ W_A @ K, G[3:, :, 3:, :])
-        return w_F * (N_F - self.translation_noise(state) * np.outer(m, m)) + N_A
+        N = w_F * (N_F - self.translation_noise(state) * np.outer(m, m)) + N_A
+        return self.residual_dof(n) * N
+
+    def residual_dof(self, n: float) -> float:
+        """``1 - d / r``: the residual variance's degrees of freedom per row (0 until ``r > d``).
+
+        ``r = 6 n g`` is the number of independent rows that ``n`` filtered samples hold under
+        the white-residual model of step 3 (``g`` the filter's noise gain); a residual of
+        ``r`` rows fitted by ``d`` unknowns has ``r - d`` degrees of freedom, so the mean
+        square underestimates the variance by ``1 - d / r`` — and says nothing while ``r <=
+        d`` (the first ~2 s at 1 Hz and 1 kHz), when the rows are given no weight.
+        """
+        r = 6.0 * n * self.noise_gain
+        return max(0.0, 1.0 - self.d / r) if r > 0 else 0.0
 
     def solve(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int] | None:
         """(S2) from the state's Gram: ``(x, P, reweightings)``, or None if it failed."""

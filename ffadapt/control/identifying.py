@@ -7,12 +7,17 @@ sample on the measurements (and, for one that needs them, the torques applied). 
 identifiers differ in the equation they regress:
 
 * :class:`~ffadapt.control.estimation.MomentumRLS` — the momentum equation, no torque, no
-  acceleration (:class:`~ffadapt.control.momentum_identification.MomentumIdentificationController`);
+  acceleration, and :class:`~ffadapt.control.first_moment.FirstMomentLS` — the first moment
+  of mass and the angular momentum, no velocity in the linear rows
+  (:class:`~ffadapt.control.momentum_identification.MomentumIdentificationController`);
 * :class:`~ffadapt.control.acceleration_based.DynamicsRLS` — the full equations of motion,
   with accelerations differentiated from the velocities and the torques applied
   (:class:`~ffadapt.control.acceleration_based.AccelerationBasedController`).
 
-Every ``apply_period`` the applied estimate is refreshed from the identifier's:
+Every ``apply_period`` the applied estimate is refreshed from the identifier's — unless the
+identifier says its estimate is not plausible (an optional ``plausible(state)``, e.g.
+:meth:`~ffadapt.control.first_moment.FirstMomentLS.plausible`: a mass that is not
+positive), when the applied estimate is kept as it is:
 
 1. **gated certainty equivalence** (:func:`~ffadapt.control.estimation.gate`): the estimate
    is taken only in the directions whose posterior spread is below ``gate_threshold`` of
@@ -273,6 +278,9 @@ class IdentifyingController(Controller):
     def _applied(self, est: np.ndarray, previous: np.ndarray) -> tuple[np.ndarray, int, bool]:
         """The applied estimate of the identifier's state: gated, then projected (steps 1-2)."""
         ident = self.identifier
+        plausible = getattr(ident, "plausible", None)
+        if plausible is not None and not plausible(est):  # keep what is applied
+            return previous, 0, False
         x = ident.estimate(est)
         P = ident.covariance(est)
         x_g, informed = gate(x, ident.x0, P, ident.prior_std, self.gate_threshold)

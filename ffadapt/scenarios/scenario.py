@@ -63,8 +63,13 @@ ACCELERATION_BASED_SETTINGS: dict[str, Any] = {
     "gate_threshold": 0.1,
     "update_period": 0.01,
 }
-#: the momentum identifier's settings in the scenarios (its estimate moves every 10 ms)
-MOMENTUM_IDENTIFICATION_SETTINGS: dict[str, Any] = {"update_period": 0.01}
+#: what ``momentum_identification`` builds: the first-moment rows re-solved every 10 ms
+#: (:class:`~ffadapt.control.first_moment.FirstMomentLS`; docs/studies.md), or the momentum
+#: rows (``linear_rows="momentum"``) where the scenario starts with a linear momentum
+MOMENTUM_IDENTIFICATION_SETTINGS: dict[str, Any] = {
+    "update_period": 0.01,
+    "linear_rows": "first-moment",
+}
 
 
 def planned_parameters(
@@ -348,7 +353,12 @@ class Scenario:
           (:class:`~ffadapt.control.AccelerationBasedController`; its settings
           :data:`ACCELERATION_BASED_SETTINGS`, the best of the tuning sweep of docs/studies.md);
         * ``momentum_identification``: the paper's torque law on the estimate identified
-          from the momentum equation (:class:`~ffadapt.control.MomentumIdentificationController`);
+          from the conservation of momentum
+          (:class:`~ffadapt.control.MomentumIdentificationController`): the first moment of
+          mass and the angular momentum
+          (:data:`MOMENTUM_IDENTIFICATION_SETTINGS`), or the momentum rows where the scenario
+          starts with a linear momentum (the first moment then moves) or
+          ``linear_rows="momentum"`` asks for them;
         * ``composite``: the paper's law (13) with the momentum prediction error added, the
           least-squares gain of Slotine and Li
           (:class:`~ffadapt.control.composite.CompositeAdaptiveController`).
@@ -399,6 +409,8 @@ class Scenario:
                 "pose_delay": int(getattr(self.sensors, "latency", 0)),
                 **MOMENTUM_IDENTIFICATION_SETTINGS,
             }
+            if estimate_momentum and np.any(self.initial_momentum[:3] != 0):  # type: ignore[index]
+                rls["linear_rows"] = "momentum"
             settings = RLSSettings(
                 control_period=period, velocity_std=tuple(noise),
                 estimate_momentum=estimate_momentum, **{**rls, **options},
