@@ -4,6 +4,7 @@
     python scripts/identification_report.py --skip-noisy # the identifiability table only
     python scripts/identification_report.py --online     # and ten closed-loop runs
     python scripts/identification_report.py --tumbling   # and the tumbling target
+    python scripts/identification_report.py --from-truth # and the laws started from the truth
 
 Part 1: ``practical`` and ``paper-excited`` (the paper's law, exact measurements, 32 s):
 :func:`ffadapt.analysis.identifiability_report` and least squares on the momentum equation of
@@ -134,6 +135,26 @@ def online() -> None:
               f"{r['identified_weighted_parameter_error']:.4f}", flush=True)  # fmt: skip
 
 
+def from_truth() -> None:
+    """The paper's law and the baseline started from the true parameters: x1, seeds 0-4."""
+    from ffadapt.studies.rivals import RunSpec, _scenario
+
+    print("== started from the true parameters, paper-noisy x1")
+    for seed in range(5):
+        sc = _scenario(RunSpec(label="adaptive", scale=1.0, planned="paper", seed=seed))
+        sc = sc.with_parameters(a_nominal=sc.a_true)
+        for adaptive in (True, False):
+            res = ffadapt.simulate(sc, adaptive, record_dt=0.01)
+            run = res.run
+            err = np.linalg.norm(run.ee_pose[:, :3] - run.ee_pose_des[:, :3], axis=1)
+            last = run.t >= run.t[-1] - 1.0
+            end = "complete" if res.complete else res.message
+            print(f"seed {seed} {'adaptive' if adaptive else 'non-adaptive':12s}: {end}; "
+                  f"final-second / whole-run RMS {1e3 * np.sqrt(np.mean(err[last] ** 2)):.1f} / "
+                  f"{1e3 * np.sqrt(np.mean(err**2)):.1f} mm; target mass "
+                  f"{run.a_hat[-1][10]:.1f} kg", flush=True)  # fmt: skip
+
+
 def tumbling() -> None:
     """``paper-tumbling`` (x1, seed 0): the paper's law, then offline (O4) with the momentum."""
     sc = get_scenario("paper-tumbling").replace(sensor_seed=0)
@@ -161,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--skip-noisy", action="store_true")
     p.add_argument("--online", action="store_true", help="also the closed-loop first-moment runs")
     p.add_argument("--tumbling", action="store_true", help="also the tumbling target")
+    p.add_argument("--from-truth", action="store_true",
+                   help="also the paper's law and the baseline started from the truth")  # fmt: skip
     args = p.parse_args(argv)
     for name in ("practical", "paper-excited"):
         identifiability(name)
@@ -170,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         tumbling()
     if args.online:
         online()
+    if args.from_truth:
+        from_truth()
     return 0
 
 
