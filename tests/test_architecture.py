@@ -16,6 +16,7 @@ import ast
 import importlib
 import json
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -237,8 +238,9 @@ def test_old_module_paths_import_with_a_deprecation_warning(old: str, name: str,
 
     for key in [k for k in sys.modules if targets(k) is not None]:  # earlier imports of 0.2 paths
         del sys.modules[key]
-    with pytest.warns(DeprecationWarning, match=rf"{old} is deprecated .* import from"):
+    with pytest.warns(DeprecationWarning) as caught:  # the old parent package warns too
         module = importlib.import_module(old)
+    assert any(re.match(rf"{old} is deprecated .* import from", str(w.message)) for w in caught)
     assert getattr(module, name) is getattr(importlib.import_module(new), name)
 
 
