@@ -2,7 +2,7 @@
 
     python scripts/identification_report.py              # both parts
     python scripts/identification_report.py --skip-noisy # the identifiability table only
-    python scripts/identification_report.py --online     # and ten closed-loop runs
+    python scripts/identification_report.py --online     # and twenty closed-loop runs
     python scripts/identification_report.py --tumbling   # and the tumbling target
     python scripts/identification_report.py --from-truth # and the laws started from the truth
 
@@ -103,25 +103,30 @@ def noisy_fits() -> None:
               f"{np.round(com, 1)} mm, weighted {w:.4f}", flush=True)  # fmt: skip
 
 
-def _online_row(seed: int, planned: str) -> dict[str, Any]:
+#: the two controllers on the first-moment rows: label and options
+FIRST_MOMENT_RUNS = {"momentum_identification": {}, "composite": {"rows": "first-moment"}}
+
+
+def _online_row(label: str, seed: int, planned: str) -> dict[str, Any]:
     from ffadapt.studies.rivals import RunSpec, run_row
 
-    spec = RunSpec(label="momentum_identification", scale=1.0, planned=planned, seed=seed,
-                   options={"linear_rows": "first-moment"})  # fmt: skip
+    spec = RunSpec(label=label, scale=1.0, planned=planned, seed=seed,
+                   options=FIRST_MOMENT_RUNS[label])  # fmt: skip
     return run_row(spec)
 
 
 def online() -> None:
-    """``momentum_identification`` on the first-moment rows, closed loop: x1, seeds 0-4, both
-    planned models, 32 s each (the study's runs, on two processes)."""
+    """Both controllers on the first-moment rows, closed loop: x1, seeds 0-4, both planned
+    models, 32 s each (the study's runs, on two processes)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    jobs = [(seed, planned) for planned in ("paper", "above") for seed in range(5)]
+    jobs = [(label, seed, planned) for label in FIRST_MOMENT_RUNS
+            for planned in ("paper", "above") for seed in range(5)]  # fmt: skip
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows = list(pool.map(_online_row, *zip(*jobs)))
     print(f"== online first-moment rows, x1 ({time.perf_counter() - t0:.0f} s wall)")
-    for (seed, planned), r in zip(jobs, rows):
+    for (label, seed, planned), r in zip(jobs, rows):
         end = "complete" if r["complete"] else f"stop at {r['t_end']:.1f} s ({r['stop_reason']})"
 
         def mm(x: Any) -> str:  # a figure in mm; "n/a" where the row has none (no mass)
@@ -129,7 +134,7 @@ def online() -> None:
 
         rms = mm(r["final_second_rms_position_error"]), mm(r["rms_position_error"])
         com = mm(r["identified_base_com_error"]), mm(r["identified_target_com_error"])
-        print(f"{planned:5s} seed {seed}: {end}; final-second / whole-run RMS {rms[0]} / "
+        print(f"{label} {planned:5s} seed {seed}: {end}; final-second / whole-run RMS {rms[0]} / "
               f"{rms[1]} mm; identified masses {r['identified_base_mass']:.2f} "
               f"{r['identified_target_mass']:.2f} kg, CoM errors {com[0]} {com[1]} mm, weighted "
               f"{r['identified_weighted_parameter_error']:.4f}", flush=True)  # fmt: skip

@@ -206,6 +206,10 @@ class FirstMomentLS:
         """(6,) the estimated world momentum ``[0; L]`` (the linear momentum taken as zero)."""
         return np.concatenate([np.zeros(3), self.estimate(state)[self.p + 3 :]])
 
+    def refreshed(self, state: np.ndarray) -> bool:
+        """Whether the sample that made ``state`` added to the Gram (and re-solved)."""
+        return bool((int(state[self._samples]) - 1) % self._update_every == 0)
+
     def failures(self, state: np.ndarray) -> int:
         """Updates skipped because a factorisation failed (the estimate then held)."""
         return int(state[self._failures])

@@ -20,6 +20,7 @@ import pinocchio as pin
 from ..control.acceleration_based import AccelerationBasedController
 from ..control.adaptive import AdaptiveController
 from ..control.composite import CompositeAdaptiveController
+from ..control.composite_memory import MemoryCompositeController
 from ..control.controller import Controller
 from ..control.estimation import RLSSettings
 from ..control.gains import Gains
@@ -418,6 +419,21 @@ class Scenario:
             return MomentumIdentificationController(
                 self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
             )
+        if label == "composite" and options.get("rows") == "first-moment":
+            # the composite law with memory: the first-moment rows' Gram (docs/controller.md)
+            options.pop("rows")
+            keys = ("rate", "epsilon", "projection")
+            kwargs = {k: options.pop(k) for k in keys if k in options}
+            rls = {
+                "pose_delay": int(getattr(self.sensors, "latency", 0)),
+                **MOMENTUM_IDENTIFICATION_SETTINGS,
+            }
+            settings = RLSSettings(control_period=period, velocity_std=tuple(noise),
+                                   **{**rls, **options})  # fmt: skip
+            return MemoryCompositeController(
+                self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
+            )
+        options.pop("rows", None) if options.get("rows") == "momentum" else None
         # composite: the least-squares gain, the noise model's weight, projected
         defaults: dict[str, Any] = {
             "gain": "least-squares", "rate_limit": 200.0, "velocity_std": noise,
