@@ -66,7 +66,7 @@ weighted by the current residual — which a fixed-size memory gives exactly:
 
 With exact measurements the residual is round-off and the solution is the rows' exact
 least-squares solution (4 s of the practical circle: masses to 4e-9, weighted error 3e-9,
-``tests/test_first_moment.py``). The memory is ~63 000 numbers (the Gram), the work per
+``tests/test_first_moment.py``). The memory is ~13 800 numbers (the Gram, packed), the work per
 sample one filter step and, every ``update_period``, one rank-one update and one solve.
 The estimator's memory is one flat vector, as :class:`~ffadapt.control.estimation.MomentumRLS`'s.
 """
@@ -114,8 +114,8 @@ class FirstMomentLS:
             residual's.
         x0: (p,) or (p+6,) the prior mean (the planned parameters; ``g0``, ``L`` default 0).
 
-    Layout of the state: ``[x_hat (d), P (d*d), Gram ((9(d+1))^2), n, filter memory,
-    poses, samples, failures, reweightings]``, ``d = p + 6``.
+    Layout of the state: ``[x_hat (d), P (d*d), Gram (packed, :meth:`gram`), n, filter
+    memory, poses, samples, failures, reweightings]``, ``d = p + 6``.
     """
 
     def __init__(self, regressor: Regressor, settings: RLSSettings, x0: np.ndarray) -> None:
@@ -158,11 +158,27 @@ class FirstMomentLS:
         )
         #: the row filter's noise gain ``g`` of step 3
         self.noise_gain = filter_noise_gain(self.filter)
-        self._m = d + 1  # columns of a row: x, then the right-hand side
-        self._z = 9 * self._m
+        self._m = m = d + 1  # columns of a row: x, then the right-hand side
+        self._z = 9 * m
+        # the Gram is stored packed: the upper triangle of the entries of z that are not
+        # structurally zero (the first-moment rows have no inertia and no L columns, the
+        # angular rows no g0 columns, the linear rows neither): 159 of 243, 12 720 numbers
+        # instead of 59 049, which the controller's state carries and copies every sample
+        cols: list[list[int]] = []
+        fm = [10 * b + i for b in range(p // 10) for i in range(4)]
+        for r in range(3):
+            cols.append([*fm, p + r, m - 1])
+        for r in range(3):
+            cols.append([*range(p), p + 3 + r, m - 1])
+        for _ in range(3):
+            cols.append([*range(p), m - 1])
+        self._nz = np.array([r * m + c for r, row in enumerate(cols) for c in row])
+        self._iu = np.triu_indices(self._nz.size)
+        self._gram_cache: tuple[np.ndarray, np.ndarray] | None = None
         self._delay = settings.pose_delay
         poses = 7 * self._delay + (1 if self._delay else 0)
-        edges = np.cumsum([d, d * d, self._z * self._z, 1, self.filter.state_size, poses, 1, 1, 1])
+        packed = self._iu[0].size
+        edges = np.cumsum([d, d * d, packed, 1, self.filter.state_size, poses, 1, 1, 1])
         self._x = slice(0, edges[0])
         self._P = slice(edges[0], edges[1])
         self._G = slice(edges[1], edges[2])
@@ -222,8 +238,22 @@ class FirstMomentLS:
         return x[self.p : self.p + 3] / mass
 
     def gram(self, state: np.ndarray) -> np.ndarray:
-        """(9, d+1, 9, d+1) the Gram of step 1: ``[m, :, n, :]`` is ``sum z_m z_n^T``."""
-        return state[self._G].reshape(9, self._m, 9, self._m)
+        """(9, d+1, 9, d+1) the Gram of step 1: ``[m, :, n, :]`` is ``sum z_m z_n^T``.
+
+        Unpacked from the state (the last unpacking is kept while the packed entries are the
+        same: a solve reads it several times).
+        """
+        packed = state[self._G]
+        cache = self._gram_cache
+        if cache is not None and np.array_equal(cache[0], packed):
+            return cache[1]
+        flat = np.zeros((self._z, self._z))
+        i, j = self._nz[self._iu[0]], self._nz[self._iu[1]]
+        flat[i, j] = packed
+        flat[j, i] = packed
+        full = flat.reshape(9, self._m, 9, self._m)
+        self._gram_cache = (packed.copy(), full)
+        return full
 
     # ------------------------------------------------------------------ the rows
     def raw_rows(self, q: np.ndarray, v: np.ndarray, update: bool = True) -> np.ndarray:
@@ -274,12 +304,12 @@ class FirstMomentLS:
         new[self._samples] = k + 1
         if k % self._update_every:
             return new
-        z = self.stacked(u_f).ravel()
+        z = self.stacked(u_f).ravel()[self._nz]
         G = new[self._G]
         if self._lam < 1.0:
             G *= self._lam
             new[self._n] *= self._lam
-        G += self._update_every * np.outer(z, z).ravel()
+        G += self._update_every * (z[self._iu[0]] * z[self._iu[1]])
         new[self._n] += self._update_every
         solved = self.solve(new)
         if solved is None:
