@@ -107,26 +107,26 @@ def noisy_fits() -> None:
 FIRST_MOMENT_RUNS = {"momentum_identification": {}, "composite": {"rows": "first-moment"}}
 
 
-def _online_row(label: str, seed: int, planned: str) -> dict[str, Any]:
+def _online_row(label: str, scale: float, seed: int, planned: str) -> dict[str, Any]:
     from ffadapt.studies.rivals import RunSpec, run_row
 
-    spec = RunSpec(label=label, scale=1.0, planned=planned, seed=seed,
+    spec = RunSpec(label=label, scale=scale, planned=planned, seed=seed,
                    options=FIRST_MOMENT_RUNS[label])  # fmt: skip
     return run_row(spec)
 
 
-def online() -> None:
-    """Both controllers on the first-moment rows, closed loop: x1, seeds 0-4, both planned
-    models, 32 s each (the study's runs, on two processes)."""
+def online(scales: tuple[float, ...] = (1.0,)) -> None:
+    """Both controllers on the first-moment rows, closed loop: each noise scale, seeds 0-4,
+    both planned models, 32 s each (the study's runs, on two processes)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    jobs = [(label, seed, planned) for label in FIRST_MOMENT_RUNS
+    jobs = [(label, scale, seed, planned) for scale in scales for label in FIRST_MOMENT_RUNS
             for planned in ("paper", "above") for seed in range(5)]  # fmt: skip
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows = list(pool.map(_online_row, *zip(*jobs)))
-    print(f"== online first-moment rows, x1 ({time.perf_counter() - t0:.0f} s wall)")
-    for (label, seed, planned), r in zip(jobs, rows):
+    print(f"== online first-moment rows ({time.perf_counter() - t0:.0f} s wall)")
+    for (label, scale, seed, planned), r in zip(jobs, rows):
         end = "complete" if r["complete"] else f"stop at {r['t_end']:.1f} s ({r['stop_reason']})"
 
         def mm(x: Any) -> str:  # a figure in mm; "n/a" where the row has none (no mass)
@@ -134,8 +134,8 @@ def online() -> None:
 
         rms = mm(r["final_second_rms_position_error"]), mm(r["rms_position_error"])
         com = mm(r["identified_base_com_error"]), mm(r["identified_target_com_error"])
-        print(f"{label} {planned:5s} seed {seed}: {end}; final-second / whole-run RMS {rms[0]} / "
-              f"{rms[1]} mm; identified masses {r['identified_base_mass']:.2f} "
+        print(f"{label} x{scale:g} {planned:5s} seed {seed}: {end}; final-second / whole-run "
+              f"RMS {rms[0]} / {rms[1]} mm; identified masses {r['identified_base_mass']:.2f} "
               f"{r['identified_target_mass']:.2f} kg, CoM errors {com[0]} {com[1]} mm, weighted "
               f"{r['identified_weighted_parameter_error']:.4f}", flush=True)  # fmt: skip
 
@@ -186,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--skip-noisy", action="store_true")
     p.add_argument("--online", action="store_true", help="also the closed-loop first-moment runs")
+    p.add_argument("--online-scales", type=float, nargs="+", default=[1.0],
+                   help="noise scales of the --online runs (default 1)")  # fmt: skip
     p.add_argument("--tumbling", action="store_true", help="also the tumbling target")
     p.add_argument("--from-truth", action="store_true",
                    help="also the paper's law and the baseline started from the truth")  # fmt: skip
@@ -197,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.tumbling:
         tumbling()
     if args.online:
-        online()
+        online(tuple(args.online_scales))
     if args.from_truth:
         from_truth()
     return 0
