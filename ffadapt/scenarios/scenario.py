@@ -419,9 +419,13 @@ class Scenario:
             return MomentumIdentificationController(
                 self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
             )
-        if label == "composite" and options.get("rows") == "first-moment":
+        # composite: on the momentum rows of the instant (the default), or with memory of
+        # the first-moment rows
+        rows = options.pop("rows", "momentum")
+        if rows not in ("momentum", "first-moment"):
+            raise ConfigError(f"rows: {rows!r} is not 'momentum' or 'first-moment'")
+        if rows == "first-moment":
             # the composite law with memory: the first-moment rows' Gram (docs/controller.md)
-            options.pop("rows")
             keys = ("rate", "epsilon", "projection")
             kwargs = {k: options.pop(k) for k in keys if k in options}
             rls = {
@@ -433,7 +437,6 @@ class Scenario:
             return MemoryCompositeController(
                 self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
             )
-        options.pop("rows", None) if options.get("rows") == "momentum" else None
         # composite: the least-squares gain, the noise model's weight, projected
         defaults: dict[str, Any] = {
             "gain": "least-squares", "rate_limit": 200.0, "velocity_std": noise,
