@@ -153,6 +153,21 @@ def test_along_agrees_with_at(rng) -> None:
         assert pk == pq and dk == pytest.approx(dq, abs=1e-9)
 
 
+def test_along_is_a_function_of_the_rows_alone(rng) -> None:
+    """GJK's warm start made a run's clearance depend on the queries before it (the same
+    paper-noisy rows measured twice differed by 7.7e-7 m); along() starts afresh: to the bit."""
+    robot = load_paper_chaser()
+    clearance = Clearance(robot)
+    rows = [robot.random_state(rng)[0] for _ in range(8)]
+    base_pose = np.array([q[:7] for q in rows])
+    phi = np.array([q[7:] for q in rows])
+    first, _ = clearance.along(base_pose, phi)
+    for q in rows[::-1]:  # other queries in between
+        clearance.at(q)
+    again, _ = clearance.along(base_pose, phi)
+    assert np.array_equal(first, again)
+
+
 def test_shipped_chaser_start_is_clear() -> None:
     """The default start keeps every non-neighbouring pair at least 2 cm apart."""
     robot = load_paper_chaser()

@@ -80,10 +80,20 @@ class Clearance:
         self.pairs: list[Pair] = [
             (self.links[p.first], self.links[p.second]) for p in gm.collisionPairs
         ]
-        self.geometry_data = pin.GeometryData(gm)
-        for request in self.geometry_data.distanceRequests:
-            request.enable_signed_distance = True  # Pinocchio's default; relied upon
+        self.geometry_data = self._fresh_data()
         self._data = model.createData()
+
+    def _fresh_data(self) -> pin.GeometryData:
+        """GeometryData with no memory of an earlier query.
+
+        coal's GJK starts each distance query from the last one's answer (its tolerance
+        1e-6): the same configuration measured after different ones differs by up to
+        8e-7 m (measured on ``paper-noisy``).
+        """
+        data = pin.GeometryData(self.geometry_model)
+        for request in data.distanceRequests:
+            request.enable_signed_distance = True  # Pinocchio's default; relied upon
+        return data
 
     @property
     def num_pairs(self) -> int:
@@ -108,7 +118,7 @@ class Clearance:
         return float(self.geometry_data.distanceResults[k].min_distance), self.pairs[k]
 
     def along(self, base_pose: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, list[Pair | None]]:
-        """Clearance of every row of a run.
+        """Clearance of every row of a run (a function of the rows alone, to the bit).
 
         Args:
             base_pose: (N, 7) base poses (x y z qx qy qz qw).
@@ -131,6 +141,7 @@ class Clearance:
         out = np.empty(N)
         pairs: list[Pair | None] = []
         q = np.empty(7 + n)
+        self.geometry_data = self._fresh_data()  # the rows' clearance depends on them alone
         results = self.geometry_data.distanceResults
         for k in range(N):
             q[:7], q[7:] = base_pose[k], phi[k]
