@@ -98,14 +98,19 @@ def excitation_measure(
     dt = np.gradient(t)  # trapezoid-like weights of the rows
     PD = Phi * scales[None, None, :]
     grams = np.einsum("kij,kil->kjl", PD, PD) * dt[:, None, None]
-    cumulative = np.cumsum(grams, axis=0)
-    start = 0
-    for k in range(N):
-        if t[k] - t[0] < window - 1e-9:
-            continue
-        while t[k] - t[start] > window + 1e-9:
-            start += 1
-        G = cumulative[k] - (cumulative[start - 1] if start > 0 else 0.0)
-        eig = np.linalg.eigvalsh(0.5 * (G + G.T))
-        out[k] = max(eig[0], 0.0) / eig[-1] if eig[-1] > 0 else np.nan
+    cumulative = np.concatenate([np.zeros((1, *grams.shape[1:])), np.cumsum(grams, axis=0)])
+    rows = np.flatnonzero(t - t[0] >= window - 1e-9)  # a whole window behind them
+    # each window's first row: the first with t[k] - t[start] <= window (+ round-off)
+    starts = np.searchsorted(t, t - (window + 1e-9), side="left")
+    for chunk in np.array_split(rows, max(1, rows.size // _CHUNK)):  # batched eigvalsh
+        G = cumulative[chunk + 1] - cumulative[starts[chunk]]
+        eig = np.linalg.eigvalsh(0.5 * (G + np.swapaxes(G, 1, 2)))
+        low, high = np.maximum(eig[:, 0], 0.0), eig[:, -1]
+        ratio = np.full(chunk.size, np.nan)
+        np.divide(low, high, out=ratio, where=high > 0)
+        out[chunk] = ratio
     return out
+
+
+#: rows whose Gram matrices are formed and decomposed at once in :func:`excitation_measure`
+_CHUNK = 4096
