@@ -69,7 +69,7 @@ def fig4_trajectory(runs: Mapping[str, Any]) -> Figure:
     for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), center):
         setter(c - span, c + span)
     ax.legend(loc="upper left")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.04, top=0.94)
     return fig
 
 
@@ -90,7 +90,7 @@ def fig5_error(runs: Mapping[str, Any]) -> Figure:
         ax.grid(True, which="both", alpha=0.3)
     ax_p.legend()
     ax_p.set_title("Tracking error")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.1, top=0.94, hspace=0.12)
     return fig
 
 
@@ -124,7 +124,7 @@ def fig6_parameters(runs: Mapping[str, Any]) -> Figure:
                 ax.set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Parameter estimates")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.1, top=0.88, wspace=0.38, hspace=0.3)
     return fig
 
 
