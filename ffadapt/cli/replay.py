@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from .. import replay
 from ..outputs import check_output_file
+from ..replay import inputs as defaults  # meshcat is imported by the command, not the parser
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--urdf",
         default=None,
         metavar="FILE",
-        help=f"the robot's URDF (default: {replay.URDF_FILE_NAME} beside the run or in its "
+        help=f"the robot's URDF (default: {defaults.URDF_FILE_NAME} beside the run or in its "
         "parent folder)",
     )
     p.add_argument(
@@ -57,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         metavar="K",
-        help=f"show every K-th sample (default: about {replay.DEFAULT_FPS:g} frames per "
+        help=f"show every K-th sample (default: about {defaults.DEFAULT_FPS:g} frames per "
         "second of run time)",
     )
     p.add_argument(
@@ -66,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="N",
         help=f"port of the live server on 127.0.0.1 (default: the first free one from "
-        f"{replay.DEFAULT_PORT})",
+        f"{defaults.DEFAULT_PORT})",
     )
     p.add_argument(
         "--force", action="store_true", help="replace an existing --html file (never a run's)"
@@ -86,6 +86,8 @@ def run(args: argparse.Namespace) -> int:
     Runs that stopped early are noted first; an ``--html`` path that is an input or someone
     else's file is refused before anything is rendered.
     """
+    from .. import replay
+
     runs = replay.find_runs(args.run, args.urdf)
     if args.html is not None:  # before any rendering: an input or someone's file is refused
         inputs = [r.urdf for r in runs] + [r.source for r in runs if r.source is not None]

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 
-from ..studies import sweep
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``sweep`` subparser to ``sub``, with :func:`run` as its ``func``."""
@@ -79,6 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the sweep in ``--out`` and print its summary; returns the exit code 0."""
+    from ..studies import sweep  # Dask and the figures: imported by the command, not the parser
+
     config = sweep.load_config(
         args.config, seed=args.seed, duration=args.duration, backend=args.backend
     )

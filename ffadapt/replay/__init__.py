@@ -35,26 +35,69 @@ are re-exported here.
 
 from __future__ import annotations
 
-from .html import write_html
-from .inputs import (
-    COMPARISON_ORDER,
-    DEFAULT_FPS,
-    URDF_FILE_NAME,
-    ReplayRun,
-    auto_stride,
-    find_runs,
-    load_visual_model,
-)
-from .scene import (
-    BACKGROUND,
-    DESIRED_COLOUR,
-    MAX_TRACE_SEGMENTS,
-    RUN_GAP,
-    TRACE_COLOURS,
-    ReplayScene,
-)
-from .scene import _trace_segments as _trace_segments  # the tests check the segmentation
-from .server import DEFAULT_PORT, LOCALHOST, PORT_ATTEMPTS, MeshcatServer, serve
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: where each public name lives: the package imports meshcat (``scene``, ``server``, ``html``)
+#: only when one of their names is first used, so that ``ffadapt.replay.inputs`` (and the
+#: CLI's parser, which reads its defaults) stays light
+_HOMES = {
+    "write_html": "html",
+    **dict.fromkeys(
+        (
+            "COMPARISON_ORDER", "DEFAULT_FPS", "DEFAULT_PORT", "LOCALHOST", "PORT_ATTEMPTS",
+            "URDF_FILE_NAME", "ReplayRun", "auto_stride", "find_runs", "load_visual_model",
+        ),
+        "inputs",
+    ),
+    **dict.fromkeys(
+        (
+            "BACKGROUND", "DESIRED_COLOUR", "MAX_TRACE_SEGMENTS", "RUN_GAP", "TRACE_COLOURS",
+            "ReplayScene", "_trace_segments",
+        ),
+        "scene",
+    ),
+    **dict.fromkeys(("MeshcatServer", "serve"), "server"),
+}  # fmt: skip
+
+if TYPE_CHECKING:
+    from .html import write_html
+    from .inputs import (
+        COMPARISON_ORDER,
+        DEFAULT_FPS,
+        DEFAULT_PORT,
+        LOCALHOST,
+        PORT_ATTEMPTS,
+        URDF_FILE_NAME,
+        ReplayRun,
+        auto_stride,
+        find_runs,
+        load_visual_model,
+    )
+    from .scene import (
+        BACKGROUND,
+        DESIRED_COLOUR,
+        MAX_TRACE_SEGMENTS,
+        RUN_GAP,
+        TRACE_COLOURS,
+        ReplayScene,
+    )
+    from .scene import _trace_segments as _trace_segments
+    from .server import MeshcatServer, serve
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))
+
 
 __all__ = [
     "BACKGROUND",

@@ -24,6 +24,10 @@ URDF_FILE_NAME = "robot.urdf"
 COMPARISON_ORDER = ("adaptive", "non_adaptive")
 #: frames per second of replayed time chosen by the automatic stride
 DEFAULT_FPS = 30.0  # [1/s]
+#: the only interface the live server listens on
+LOCALHOST = "127.0.0.1"
+#: first port tried for the live server when none is given, and how many after it
+DEFAULT_PORT, PORT_ATTEMPTS = 7000, 100
 
 
 @dataclass

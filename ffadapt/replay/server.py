@@ -26,13 +26,8 @@ import zmq
 from meshcat.servers import zmqserver
 
 from ..exceptions import ConfigError
-from .inputs import ReplayRun
+from .inputs import DEFAULT_PORT, LOCALHOST, PORT_ATTEMPTS, ReplayRun
 from .scene import ReplayScene
-
-#: the only interface the live server listens on
-LOCALHOST = "127.0.0.1"
-#: first port tried for the live server when none is given, and how many after it
-DEFAULT_PORT, PORT_ATTEMPTS = 7000, 100
 
 
 class _QuietWebSocketHandler(zmqserver.WebSocketHandler):
