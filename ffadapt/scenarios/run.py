@@ -12,8 +12,10 @@ clearance and excitation, and the run its metadata and metrics.
 from __future__ import annotations
 
 import sys
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -55,10 +57,93 @@ class RunPlan:
     simulator: Simulator | CompiledSimulator
 
     def run(
-        self, *, progress: bool = False, extra_metadata: dict[str, object] | None = None
+        self,
+        *,
+        progress: bool = False,
+        extra_metadata: dict[str, object] | None = None,
+        started: StartedRun | None = None,
     ) -> SimulationResult:
-        """Run the plan and make its run file (:func:`simulate`'s second half)."""
-        return _execute(self, progress, extra_metadata)
+        """Run the plan and make its run file (:func:`simulate`'s second half).
+
+        With ``started`` (this plan's :meth:`start`), the loop already running in the
+        background is waited for instead of run here; a signal while waiting stops it as it
+        would stop the loop run here (stop reason ``"interrupted"``, its rows kept).
+        """
+        if started is not None and started.plan is not self:
+            raise ConfigError("started: a run started from another plan")
+        return _execute(self, progress, extra_metadata, started)
+
+    @property
+    def concurrent(self) -> bool:
+        """Whether :meth:`start` can run the loop beside other work.
+
+        So can the compiled core's own controller, which runs without the GIL; a Python
+        controller would only take turns with the caller.
+        """
+        return isinstance(self.simulator, CompiledSimulator) and self.simulator.without_python
+
+    def start(self, *, progress: bool = False) -> StartedRun:
+        """Start the closed loop in a background thread; :meth:`run` with ``started`` waits.
+
+        What follows the loop (clearance, excitation, metadata) is left to :meth:`run`, in
+        the caller's thread. The run is the one :meth:`run` alone makes, to the bit.
+
+        Raises:
+            ConfigError: the plan is not :attr:`concurrent`.
+        """
+        check_flag(progress, "progress")
+        if not self.concurrent:
+            raise ConfigError(
+                "start: only the compiled core's own controller runs in the background "
+                f"(this plan: backend {self.backend!r}, {type(self.controller).__name__})"
+            )
+        return StartedRun(self, progress)
+
+
+class StartedRun:
+    """A plan's closed loop running in a background thread (:meth:`RunPlan.start`).
+
+    The thread receives no signal: :meth:`stop` (or a signal while :meth:`result` waits)
+    ends the loop at its next poll as a signal ends it in the main thread.
+    """
+
+    def __init__(self, plan: RunPlan, progress: bool) -> None:
+        """Start the plan's loop in a daemon thread."""
+        self.plan = plan
+        self._stop = threading.Event()
+        self._result: SimulationResult | None = None
+        self._error: BaseException | None = None
+        q0, v0 = plan.scenario.initial_state()
+        simulator = cast(CompiledSimulator, plan.simulator)
+        self._thread = threading.Thread(
+            target=self._loop, args=(simulator, q0, v0, progress), daemon=True,
+            name=f"ffadapt run of {plan.scenario.name}",
+        )  # fmt: skip
+        self._thread.start()
+
+    def _loop(
+        self, simulator: CompiledSimulator, q0: np.ndarray, v0: np.ndarray, progress: bool
+    ) -> None:
+        try:
+            self._result = simulator.run(q0, v0, progress=progress, stop=self._stop)
+        except BaseException as e:  # raised again where the result is asked for
+            self._error = e
+
+    def stop(self) -> None:
+        """End the loop at its next poll and wait for it (its rows are kept)."""
+        self._stop.set()
+        self._thread.join()
+
+    def result(self) -> SimulationResult:
+        """Wait for the loop; a signal meanwhile stops it (stop reason ``"interrupted"``)."""
+        try:
+            while self._thread.is_alive():
+                self._thread.join(0.05)
+        except KeyboardInterrupt:
+            self.stop()
+        if self._error is not None:
+            raise self._error
+        return cast(SimulationResult, self._result)
 
 
 def plan_run(
@@ -189,7 +274,10 @@ def simulate(
 
 
 def _execute(
-    plan: RunPlan, progress: bool, extra_metadata: dict[str, object] | None
+    plan: RunPlan,
+    progress: bool,
+    extra_metadata: dict[str, object] | None,
+    started: StartedRun | None = None,
 ) -> SimulationResult:
     """:meth:`RunPlan.run`: the closed loop, then what is derived from its rows."""
     from .._version import __version__
@@ -199,8 +287,16 @@ def _execute(
         raise ConfigError(f"extra_metadata: expected a dict or None, got {brief(extra_metadata)}")
     sc, ctrl, settings = plan.scenario, plan.controller, plan.settings
     q0, v0 = sc.initial_state()
-    with interrupts.delivered():  # the loop keeps its rows when a signal stops it
-        result = plan.simulator.run(q0, v0, progress=progress)
+    try:
+        with interrupts.delivered():  # the loop keeps its rows when a signal stops it
+            if started is None:
+                result = plan.simulator.run(q0, v0, progress=progress)
+            else:
+                result = started.result()
+    except KeyboardInterrupt:  # a signal already pending: the loop does not go on
+        if started is not None:
+            started.stop()
+        raise
     arrays = result.arrays
     p = len(sc.a_true)
     for key in ("a_hat", "a_identified"):  # a controller without estimates: NaN

@@ -38,6 +38,7 @@ model the package ships; anything else runs on the Python backend.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from types import ModuleType
 from typing import TYPE_CHECKING, cast
@@ -534,6 +535,16 @@ class CompiledSimulator:
         return 0 if probe is None else len(probe)
 
     @property
+    def without_python(self) -> bool:
+        """Whether the loop runs in the core alone, the GIL released (the core's own controller).
+
+        Such a run can go on in a background thread beside other work
+        (:meth:`ffadapt.scenarios.RunPlan.start`); one that calls a Python controller back
+        cannot gain from it. Builds the core's loop (once) in the calling thread.
+        """
+        return self.builtin and not self.core_simulator.needs_python
+
+    @property
     def core_simulator(self) -> _core.Simulator:
         """The core's closed loop (for a Python controller, sized by a probe of its estimate)."""
         return self._core_simulator(self._parameter_count())
@@ -575,11 +586,15 @@ class CompiledSimulator:
         *,
         progress: bool = False,
         raise_on_divergence: bool = False,
+        stop: threading.Event | None = None,
     ) -> SimulationResult:
         """As :meth:`ffadapt.sim.loop.Simulator.run`.
 
         A Python controller runs as on the Python loop: BLAS single-threaded, numpy's
-        floating-point errors ignored.
+        floating-point errors ignored. ``stop``, once set, ends the run at its next poll (every
+        :attr:`POLL_EVERY` steps) as a signal would: stop reason ``"interrupted"``, the rows
+        kept — how a run in a background thread, which receives no signal, is stopped
+        (:meth:`ffadapt.scenarios.RunPlan.start`).
         """
         from threadpoolctl import threadpool_limits
 
@@ -596,10 +611,14 @@ class CompiledSimulator:
 
             bar = tqdm(total=settings.control_steps, unit="step", desc=settings.mode,
                        leave=False, mininterval=0.5, delay=1.0)  # fmt: skip
+        if bar is not None or stop is not None:
             substeps = settings.substeps
 
             def callback(done: int) -> None:
-                bar.update(done // substeps - bar.n)
+                if stop is not None and stop.is_set():
+                    raise KeyboardInterrupt  # the core's poll: stopped as interrupted
+                if bar is not None:
+                    bar.update(done // substeps - bar.n)
 
         if self._glue is not None:  # the world momentum of the start, as the Python loop's
             from .recording import world_momentum

@@ -8,6 +8,7 @@ rival), written as a run directory: ``robot.urdf``, one run file per controller 
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -28,7 +29,7 @@ from ..outputs import (
     make_dirs,
     write_atomic,
 )
-from ..scenarios.run import plan_run
+from ..scenarios.run import StartedRun, plan_run
 from ..scenarios.scenario import RUN_LABELS, Scenario
 from ..sim.recording import SimulationResult
 from ..validation import brief, check_flag, check_path, check_type, finite_or_null
@@ -258,33 +259,29 @@ def _run_and_write(
     written.add("robot.urdf")
     results: dict[str, SimulationResult] = {}
     t0 = time.perf_counter()
-    for label in labels:
-        if interrupts.pending():
-            break
-        if log:
-            log(f"simulating {label} ...")
-        extra = {**user_metadata, "run": label}
-        try:
-            res = plans[label].run(progress=progress, extra_metadata=extra)
-        except KeyboardInterrupt:  # in the instant before or after the loop: this run is lost
-            break
-        make_dirs(target / label)
-        save_run(target / label / RUN_FILE_NAME, res.run)
-        written.add(f"{label}/{RUN_FILE_NAME}")
-        results[label] = res
-        if res.stop_reason == "interrupted":  # keep it, write what there is, run no more
-            break
-        if log:
-            m = res.metrics
-            err = 1e3 * m.get("final_second_rms_position_error", np.nan)
-            log(
-                f"  {label}: final-second RMS position error {err:.3f} mm, "
-                f"{res.steps} steps in {res.wall_time:.1f} s"
-                + ("" if res.complete else f" -- STOPPED: {res.message}")
-            )
-            overlap = overlap_warning(label, res.metadata.get("min_clearance"), res.run.clearance)
-            if overlap:
-                log(overlap)
+    started: dict[str, StartedRun] = {}
+    try:
+        for i, label in enumerate(labels):
+            if interrupts.pending():
+                break
+            after = labels[i + 1] if i + 1 < len(labels) else None
+            if after is not None and _cores() > 1 and plans[after].concurrent:
+                # the next run's loop goes on in the core beside this one's
+                started[after] = plans[after].start(progress=progress)
+            if log:
+                log(f"simulating {label} ...")
+            extra = {**user_metadata, "run": label}
+            try:
+                res = plans[label].run(
+                    progress=progress, extra_metadata=extra, started=started.get(label)
+                )
+            except KeyboardInterrupt:  # in the instant before or after the loop: run lost
+                break
+            if not _write_run(res, label, target, written, results, log):
+                break
+    finally:  # a run started beside the last one made: stopped, not kept (it was not run)
+        for run in started.values():
+            run.stop()
     if not results:
         return results
     first = next(iter(results.values()))
@@ -333,6 +330,43 @@ def _run_and_write(
     for path in write_figures(drawn, target, fmt=fmt):
         written.add(path.name)
     return results
+
+
+def _write_run(
+    res: SimulationResult,
+    label: str,
+    target: Path,
+    written: _Written,
+    results: dict[str, SimulationResult],
+    log: Callable[[str], None] | None,
+) -> bool:
+    """Write one run's file and log its line; whether the comparison goes on (not interrupted)."""
+    make_dirs(target / label)
+    save_run(target / label / RUN_FILE_NAME, res.run)
+    written.add(f"{label}/{RUN_FILE_NAME}")
+    results[label] = res
+    if res.stop_reason == "interrupted":  # keep it, write what there is, run no more
+        return False
+    if log:
+        m = res.metrics
+        err = 1e3 * m.get("final_second_rms_position_error", np.nan)
+        log(
+            f"  {label}: final-second RMS position error {err:.3f} mm, "
+            f"{res.steps} steps in {res.wall_time:.1f} s"
+            + ("" if res.complete else f" -- STOPPED: {res.message}")
+        )
+        overlap = overlap_warning(label, res.metadata.get("min_clearance"), res.run.clearance)
+        if overlap:
+            log(overlap)
+    return True
+
+
+def _cores() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def overlap_warning(label: str, closest: Any, clearance: np.ndarray) -> str:
