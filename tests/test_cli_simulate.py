@@ -182,7 +182,7 @@ def test_paper_noisy_writes_one_run_per_controller(tmp_path: Path) -> None:
         "non_adaptive": "AdaptiveController",
         "acceleration_based": "AccelerationBasedController",
         "momentum_identification": "MomentumIdentificationController",
-        "composite": "CompositeAdaptiveController",
+        "composite": "MemoryCompositeController",
     }
     for label in RUN_LABELS:
         run = load_run(out / label / "trajectory.npz")

@@ -401,7 +401,7 @@ def test_acceleration_based_rival_agrees_with_its_estimator_rows(name) -> None:
 
 
 @pytest.mark.parametrize("name", ["paper-noisy", "paper-tumbling"])
-@pytest.mark.parametrize("label", ["momentum_identification", "composite", "composite-memory"])
+@pytest.mark.parametrize("label", ["momentum_identification", "composite", "composite-momentum"])
 def test_momentum_rivals_agree_as_closely_as_the_python_loop_with_itself(name, label) -> None:
     """The momentum identifier and the composite law on the compiled plant: the identifier's
     estimate, the momentum estimate and the certified V (with its momentum part) recorded as
@@ -417,10 +417,11 @@ def test_momentum_rivals_agree_as_closely_as_the_python_loop_with_itself(name, l
     under that one-ulp start, whichever is larger (measured: 0.2 to 1.7 x).
     """
     sc = get_scenario(name)
-    options = {"rows": "first-moment"} if label == "composite-memory" else {}
+    options = {"rows": "momentum"} if label == "composite-momentum" else {}
     kind = label.split("-")[0]
     make = lambda s: s.make_controller(kind, s.control_rate, **options)  # noqa: E731
-    duration = 3.0 if options else 1.0  # the memory term acts once the rows have weight (~2 s)
+    # the composite law's memory term (its default) acts once the rows have weight (~2 s)
+    duration = 3.0 if label == "composite" else 1.0
     ra, rb = both_runs(sc, make, derived=False, duration=duration)
     phi0 = np.array(sc.phi0, dtype=float)
     phi0[3] = np.nextafter(phi0[3], np.inf)  # [rad] one ulp
@@ -435,7 +436,7 @@ def test_momentum_rivals_agree_as_closely_as_the_python_loop_with_itself(name, l
         dev[key], own[key] = (float(np.nanmax(np.abs(x - w))) for w in (y, z))
         strict = atol + rtol * float(np.nanmax(np.abs(x)))
         assert dev[key] <= max(strict, 10.0 * own[key]), (key, dev, own)
-    assert ("a_identified" in dev) == (label != "composite" or name == "paper-tumbling")
+    assert ("a_identified" in dev) == (label != "composite-momentum" or name == "paper-tumbling")
     for key, tolerance in TOLERANCES.items():
         if key in dev:
             assert dev[key] <= max(tolerance, 10.0 * own[key]), (key, dev, own)

@@ -360,9 +360,12 @@ class Scenario:
           (:data:`MOMENTUM_IDENTIFICATION_SETTINGS`), or the momentum rows where the scenario
           starts with a linear momentum (the first moment then moves) or
           ``linear_rows="momentum"`` asks for them;
-        * ``composite``: the paper's law (13) with the momentum prediction error added, the
-          least-squares gain of Slotine and Li
-          (:class:`~ffadapt.control.composite.CompositeAdaptiveController`).
+        * ``composite``: the paper's law (13) with a pull towards the least squares of every
+          first-moment row so far (composite adaptation with memory,
+          :class:`~ffadapt.control.composite_memory.MemoryCompositeController`), or, where
+          the scenario starts with a linear momentum or ``rows="momentum"`` asks for it, with
+          the momentum prediction error of the instant and the least-squares gain of Slotine
+          and Li (:class:`~ffadapt.control.composite.CompositeAdaptiveController`).
 
         The identifying controllers run in sampled mode, at ``control_rate`` [Hz] (default
         the scenario's); their noise model is the sensors' velocity noise
@@ -419,9 +422,10 @@ class Scenario:
             return MomentumIdentificationController(
                 self.robot, self.gains, self.a_nominal, settings=settings, **kwargs, **law
             )
-        # composite: on the momentum rows of the instant (the default), or with memory of
-        # the first-moment rows
-        rows = options.pop("rows", "momentum")
+        # composite: with memory of the first-moment rows (the default), or on the momentum
+        # rows of the instant (where the first moment moves: a linear momentum at the start)
+        moving = estimate_momentum and np.any(self.initial_momentum[:3] != 0)  # type: ignore[index]
+        rows = options.pop("rows", "momentum" if moving else "first-moment")
         if rows not in ("momentum", "first-moment"):
             raise ConfigError(f"rows: {rows!r} is not 'momentum' or 'first-moment'")
         if rows == "first-moment":
