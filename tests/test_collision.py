@@ -139,12 +139,15 @@ def test_clearance_is_invariant_under_a_rigid_motion_of_the_whole_robot(rng) -> 
         np.testing.assert_allclose(d, ref, atol=1e-5)
 
 
-def test_along_agrees_with_at(rng) -> None:
+def _random_rows(rng, k: int) -> tuple[Clearance, list[np.ndarray], np.ndarray, np.ndarray]:
+    """The paper's chaser's Clearance and ``k`` random base-rooted states, also as run rows."""
     robot = load_paper_chaser()
-    clearance = Clearance(robot)
-    rows = [robot.random_state(rng)[0] for _ in range(6)]
-    base_pose = np.array([q[:7] for q in rows])
-    phi = np.array([q[7:] for q in rows])
+    rows = [robot.random_state(rng)[0] for _ in range(k)]
+    return Clearance(robot), rows, np.array([q[:7] for q in rows]), np.array([q[7:] for q in rows])
+
+
+def test_along_agrees_with_at(rng) -> None:
+    clearance, rows, base_pose, phi = _random_rows(rng, 6)
     d, pairs = clearance.along(base_pose, phi)
     for q, dk, pk in zip(rows, d, pairs):
         dq, pq = clearance.at(q)
@@ -156,11 +159,7 @@ def test_along_agrees_with_at(rng) -> None:
 def test_along_is_a_function_of_the_rows_alone(rng) -> None:
     """GJK's warm start made a run's clearance depend on the queries before it (the same
     paper-noisy rows measured twice differed by 7.7e-7 m); along() starts afresh: to the bit."""
-    robot = load_paper_chaser()
-    clearance = Clearance(robot)
-    rows = [robot.random_state(rng)[0] for _ in range(8)]
-    base_pose = np.array([q[:7] for q in rows])
-    phi = np.array([q[7:] for q in rows])
+    clearance, rows, base_pose, phi = _random_rows(rng, 8)
     first, _ = clearance.along(base_pose, phi)
     for q in rows[::-1]:  # other queries in between
         clearance.at(q)
