@@ -5,6 +5,9 @@
     python scripts/rivals_study.py --out runs/rivals --scales 1 5 # some noise levels first
     python scripts/rivals_study.py --out runs/tumbling --scenario paper-tumbling \
         --tuning runs/rivals/tuning.json --scales exact 1           # the tumbling target
+    python scripts/rivals_study.py --out runs/angular --tuning runs/rivals/tuning.json \
+        --scales 1 --labels momentum_identification \
+        --options momentum_identification '{"angular_information": 0.24}'  # other settings
 
 Both steps resume where they stopped (rows.jsonl, tuning.jsonl in --out). Writes
 --out/tuning.json, --out/study.json, --out/tables.md and --out/study.png, and prints the
@@ -62,6 +65,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=32.0)
     p.add_argument("--labels", nargs="+", default=None)
     p.add_argument(
+        "--options",
+        nargs=2,
+        action="append",
+        default=[],
+        metavar=("LABEL", "JSON"),
+        help="settings of one controller at every level (over the tuned ones), e.g. "
+        "--options momentum_identification '{\"angular_information\": 0.24}'",
+    )
+    p.add_argument(
         "--scales",
         nargs="+",
         type=_scale,
@@ -75,6 +87,29 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--scenario {args.scenario!r}: expected one of {', '.join(SCENARIOS)}")
     if args.tuning is not None and not args.tuning.is_file():
         p.error(f"--tuning {args.tuning}: no such file")
+    from ffadapt.scenarios.scenario import RUN_LABELS
+
+    extra: dict[str, dict[str, object]] = {}
+    for label, text in args.options:
+        if label not in RUN_LABELS:
+            p.error(f"--options {label}: expected one of {', '.join(RUN_LABELS)}")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as e:
+            p.error(f"--options {label} {text!r}: not JSON ({e.msg})")
+        if not isinstance(value, dict):
+            p.error(f"--options {label} {text!r}: expected a JSON object of settings")
+        extra.setdefault(label, {}).update(value)
+    if extra:  # refused here, before any run, rather than in every run
+        from ffadapt.exceptions import ConfigError
+        from ffadapt.scenarios import get_scenario
+
+        sc = get_scenario(args.scenario)
+        for label, settings in extra.items():
+            try:
+                sc.make_controller(label, **settings)
+            except (ConfigError, TypeError) as e:
+                p.error(f"--options {label}: {str(e).splitlines()[0]}")
     args.out.mkdir(parents=True, exist_ok=True)
     log = print
     t0 = time.perf_counter()
@@ -89,9 +124,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.scales is None
         else tuple("exact" if x == "exact" else float(x) for x in args.scales)
     )
+    options: dict[str, dict[float | str, dict[str, object]]] = {"acceleration_based": best}
+    for label, settings in extra.items():
+        tuned = options.get(label, {})
+        options[label] = {s: {**tuned.get(s, {}), **settings} for s in scales}
     specs = rivals.study_specs(scenario=args.scenario, labels=args.labels, seeds=args.seeds,
                                duration=args.duration, scales=scales,
-                               options={"acceleration_based": best})  # fmt: skip
+                               options=options)  # fmt: skip
     rows = rivals.run_specs(specs, args.out / "rows.jsonl", workers=args.workers, log=log)
     log(f"study: {len(rows)} runs, {time.perf_counter() - t1:.0f} s")
     (args.out / "study.json").write_text(

@@ -35,16 +35,20 @@ def _settings(**kw):
     )
 
 
-def test_an_exact_run_gives_the_parameters(practical, exact_states):
+@pytest.mark.parametrize("angular_information", [1.0, 0.24])
+def test_an_exact_run_gives_the_parameters(practical, exact_states, angular_information):
     """Exact rows fit exactly: what is left is the prior's pull under the residual's floor.
 
     Measured: masses to 4e-9, weighted error 3e-9, L to 2e-11 kg m^2/s (the online
     MomentumRLS on the same rows: weighted error 3e-3, its noise model's weights); two
-    updates held at the start, when one sample's rows cannot be factorised.
+    updates held at the start, when one sample's rows cannot be factorised. Weighing the
+    angular rows less changes nothing here: rows that all hold exactly have the same least
+    squares under any weights.
     """
     from ffadapt.analysis.excitation import weighted_parameter_error
 
-    est = FirstMomentLS(practical.regressor, _settings(update_period=0.01), practical.a_nominal)
+    settings = _settings(update_period=0.01, angular_information=angular_information)
+    est = FirstMomentLS(practical.regressor, settings, practical.a_nominal)
     assert est.d == 26
     s = est.initial_state()
     for q, v in exact_states:
@@ -188,3 +192,28 @@ def test_bad_input_is_refused(practical):
         FirstMomentLS(practical.regressor, _settings(), np.zeros(7))
     with pytest.raises(ConfigError, match="settings"):
         FirstMomentLS(practical.regressor, {"linear_rows": "first-moment"}, practical.a_nominal)
+
+
+def test_the_angular_rows_weight_scales_their_normal_equations(practical, rng):
+    """(S2) is linear in the angular rows' weight: N(1) - N(1/2) = 2 (N(1/2) - N(1/4)), and
+    the first-moment block alone (N(1) - 2 (N(1) - N(1/2))) is positive semi-definite."""
+    make = lambda f: FirstMomentLS(  # noqa: E731
+        practical.regressor, _settings(cutoff=50.0, angular_information=f), practical.a_nominal
+    )
+    est = make(1.0)
+    s = est.initial_state()
+    for _ in range(300):
+        s = est.step(*momentum_state(practical, rng), s)
+    x = est.estimate(s)  # the same rows and estimate, weighed three ways
+    N = {f: make(f).normal_equations(s, x) for f in (1.0, 0.5, 0.25)}
+    scale = np.abs(N[1.0]).max()
+    assert np.abs(N[1.0] - N[0.5]).max() > 1e-3 * scale  # the angular rows carry weight
+    assert np.abs((N[1.0] - N[0.5]) - 2.0 * (N[0.5] - N[0.25])).max() < 1e-10 * scale
+    first_moment = N[1.0] - 2.0 * (N[1.0] - N[0.5])
+    assert np.linalg.eigvalsh(first_moment).min() > -1e-9 * np.abs(first_moment).max()
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan"), True, "1"])
+def test_angular_information_out_of_range_is_refused(bad):
+    with pytest.raises(ConfigError, match="angular_information"):
+        _settings(angular_information=bad)

@@ -146,6 +146,12 @@ class RLSSettings:
         angular_std: white noise per sample [kg m^2/s] added to the angular rows' covariance
             of (F1), for what the velocity noise model leaves out (the filters' lags under
             motion); 0: the model alone.
+        angular_information: in (0, 1], the factor on the first-moment estimator's angular
+            rows' weight (:class:`~ffadapt.control.first_moment.FirstMomentLS`): their
+            residual stays correlated for longer than the row filter's own correlation time
+            (1.9 s against 0.45 s on a ``paper-noisy`` x1 run), so the white-residual weight
+            overstates their information by that ratio; 0.24 corrects it. 1: the white-residual
+            model (docs/studies.md measures both).
     """
 
     control_period: float
@@ -164,6 +170,7 @@ class RLSSettings:
     position_std: float = 1e-3
     pose_delay: int = 0
     angular_std: float = 0.0
+    angular_information: float = 1.0
 
     def __post_init__(self) -> None:
         """Refuse settings out of range (one-line :class:`ConfigError` naming the setting)."""
@@ -210,6 +217,9 @@ class RLSSettings:
             raise ConfigError(f"pose_delay: {self.pose_delay!r} must be 0 to 1000 control periods")
         if not (math.isfinite(self.angular_std) and self.angular_std >= 0):
             raise ConfigError(f"angular_std: {self.angular_std!r} kg m^2/s must be >= 0")
+        a = self.angular_information
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 < a <= 1.0:
+            raise ConfigError(f"angular_information: {a!r} must be in (0, 1]")
 
 
 class MomentumRLS:

@@ -37,7 +37,8 @@ weighted by the current residual — which a fixed-size memory gives exactly:
    the posterior is not overconfident by the filter's correlation length — measured on a
    ``paper-noisy`` x1 run: the first-moment residual's correlation time is 0.4 s, the
    filter's own 0.45 s; the angular residual's 1.9 s, so their information is overstated
-   about four times)::
+   about four times; ``angular_information`` of the settings scales ``W_A`` by a factor in
+   (0, 1] — 0.24 for that ratio — and is 1 by default, docs/studies.md measuring both)::
 
        (Omega_0 + N) x = Omega_0 x0 + b,      P = (Omega_0 + N)^-1,
        [N, b] from  w_F (N_F - lambda m m^T) + sum_mn (K_A^T W_A K_A)_mn G_mn            (S2)
@@ -376,7 +377,7 @@ class FirstMomentLS:
         floor_A = RESIDUAL_FLOOR * float(y2[3:].mean()) + 1e-300
         w_F = self.noise_gain / (float(np.trace(S_F)) / 3.0 + floor_F)
         S_A = 0.5 * (S_A + S_A.T) + floor_A * np.eye(3)
-        W_A = self.noise_gain * np.linalg.inv(S_A)
+        W_A = self.settings.angular_information * self.noise_gain * np.linalg.inv(S_A)
         N_F = G[0, :, 0, :] + G[1, :, 1, :] + G[2, :, 2, :]
         m = self.mass_functional()
         K = np.hstack([np.eye(3), -pin.skew(c)])
