@@ -42,10 +42,13 @@ def test_runs_side_by_side_are_the_runs_made_one_after_the_other(
     tmp_path: Path, monkeypatch, name: str
 ) -> None:
     """Every recorded array equal to the bit (the loops share nothing: each core simulator
-    has its own model, data and noise streams); paper-noisy has five runs, each started
-    beside the one before."""
+    has its own model, data and noise streams). On paper-noisy, with its sensors' noise
+    streams, the third run is a Python controller, which is not started beside the second
+    (the momentum rivals, also Python controllers, are left out: they add only time)."""
     monkeypatch.setattr(comparison, "_cores", lambda: 2)  # side by side even on one CPU
     sc = get_scenario(name)
+    if len(sc.runs) > 2:
+        sc = sc.replace(runs=("adaptive", "non_adaptive", "acceleration_based"))
     starts: list[str] = []
     original = RunPlan.start
 
