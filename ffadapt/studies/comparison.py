@@ -269,7 +269,9 @@ def _run_and_write(
                 # the next run's loop goes on in the core beside this one's
                 started[after] = plans[after].start(progress=progress)
             if log:
-                log(f"simulating {label} ...")
+                beside = f" ({after} beside it)" if after in started else ""
+                done = " (started beside the run before)" if label in started else ""
+                log(f"simulating {label}{beside}{done} ...")
             extra = {**user_metadata, "run": label}
             try:
                 res = plans[label].run(
