@@ -95,3 +95,42 @@ def test_bad_settings_are_refused(exact):
             exact.robot, exact.gains, exact.a_nominal,
             settings=RLSSettings(control_period=1e-3, velocity_std=(1.0,) * 13), **law,
         )  # fmt: skip
+
+
+def test_the_cores_torque_law_makes_the_python_laws_run(exact):
+    """The exact reading's torque and update (13) evaluated by the core (the default where it
+    is built) or by the Python law, the specification: the same 1 s run of exact
+    measurements, within ten times the Python law's own deviation under a one-ulp start. The
+    law amplifies round-off as the identifying controllers do (tests/test_compiled.py):
+    measured, both deviations are 1e-14 in the estimate until 0.2 s, then 4.3e-5 (core) and
+    4.7e-5 (one ulp) in a parameter of scale 168, 4e-10 / 2.4e-10 m of position."""
+    from ffadapt import _native
+    from ffadapt.control.compiled import CompiledTorqueLaw
+    from ffadapt.scenarios import simulate
+
+    if _native._core is None:
+        pytest.skip("the compiled core is not built")
+
+    def run(backend, scenario=exact):
+        ctrl = scenario.make_controller("composite", torque_law_backend=backend)
+        assert isinstance(ctrl._compiled_law, CompiledTorqueLaw) == (backend == "compiled")
+        res = simulate(scenario, controller=ctrl, duration=1.0, backend="python")
+        assert res.complete
+        return res.run.to_arrays()
+
+    def deviation(a, b):
+        return {
+            "position": np.abs(a["ee_pose"][:, :3] - b["ee_pose"][:, :3]).max(),
+            "a_hat": np.abs(a["a_hat"] - b["a_hat"]).max(),
+            "tau": np.abs(a["tau"] - b["tau"]).max(),
+        }
+
+    phi0 = np.array(exact.phi0, dtype=float)
+    phi0[3] = np.nextafter(phi0[3], np.inf)  # [rad] one ulp
+    py = run("python")
+    dev = deviation(run("compiled"), py)
+    own = deviation(run("python", exact.replace(phi0=phi0)), py)
+    for key, tolerance in (("position", 1e-12), ("a_hat", 1e-12), ("tau", 1e-12)):
+        assert dev[key] <= max(tolerance, 10.0 * own[key]), (key, dev, own)
+    with pytest.raises(ConfigError, match="torque_law_backend"):
+        exact.make_controller("composite", torque_law_backend="fortran")

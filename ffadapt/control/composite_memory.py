@@ -56,6 +56,7 @@ from ..exceptions import ConfigError
 from ..robot.model import FreeFloatingRobot
 from ..validation import check_flag
 from .adaptive import AdaptiveController
+from .compiled import CompiledTorqueLaw, torque_law_for
 from .controller import ControlOutput
 from .estimation import RLSSettings
 from .first_moment import FirstMomentLS
@@ -78,6 +79,11 @@ class MemoryCompositeController(AdaptiveController):
         rate: ``ν`` [1/s] of (K2), positive and below ``1 / control_period``.
         epsilon: ``epsilon`` of (K2), in (0, 1).
         projection: project each step onto the consistent set in the metric ``Γ``.
+        torque_law_backend: who evaluates the exact reading's torque and update (13) each
+            sample: ``"python"`` (this class's parent, the specification), ``"compiled"``
+            (the core's copy, :class:`~ffadapt.control.compiled.CompiledTorqueLaw`: the same
+            numbers to round-off at about a tenth of the cost) or ``"auto"`` (compiled where
+            the core is built).
         **kwargs: the other options of :class:`~ffadapt.control.AdaptiveController`
             (``reading`` must be ``"exact"``).
 
@@ -95,6 +101,7 @@ class MemoryCompositeController(AdaptiveController):
         rate: float = DEFAULT_MEMORY_RATE,
         epsilon: float = DEFAULT_EPSILON,
         projection: bool = True,
+        torque_law_backend: str = "auto",
         **kwargs: Any,
     ) -> None:
         """Build the law, the identifier on its regressor, and lay out the state."""
@@ -122,6 +129,8 @@ class MemoryCompositeController(AdaptiveController):
         w, U = np.linalg.eigh(0.5 * (self._Gamma_inv + self._Gamma_inv.T))
         self._Gamma_inv_half = (U * np.sqrt(w)) @ U.T
         self._Gamma_half = (U / np.sqrt(w)) @ U.T
+        law_backend = torque_law_for(self, torque_law_backend)
+        self._compiled_law = law_backend if isinstance(law_backend, CompiledTorqueLaw) else None
 
     # ------------------------------------------------------------------ interface
     def state_size(self) -> int:
@@ -199,11 +208,16 @@ class MemoryCompositeController(AdaptiveController):
             raise ConfigError(f"state: shape {state.shape} but expected ({self._size},)")
         p, dt = self.p, self.control_period
         law = self.law_state_size
-        out = super().compute(measurement, reference, state[:law])
+        if self._compiled_law is None:
+            out = super().compute(measurement, reference, state[:law])
+        else:
+            out = self._compiled_law.compute(measurement, reference, state[:law])
         new = state.copy()
         new[:law] = state[:law] + dt * out.state_derivative
         ident = self.identifier
-        est = ident.step(measurement.q, measurement.v, state[self._est], update=False)
+        # the Python law updated the shared regressor at this (q, v); the core's did not
+        updated = self._compiled_law is None
+        est = ident.step(measurement.q, measurement.v, state[self._est], update=not updated)
         new[self._est] = est
         if ident.refreshed(est):  # the Gram moved: refresh the held memory term
             terms = self.memory_terms(est)

@@ -430,7 +430,7 @@ class Scenario:
             raise ConfigError(f"rows: {rows!r} is not 'momentum' or 'first-moment'")
         if rows == "first-moment":
             # the composite law with memory: the first-moment rows' Gram (docs/controller.md)
-            keys = ("rate", "epsilon", "projection")
+            keys = ("rate", "epsilon", "projection", "torque_law_backend")
             kwargs = {k: options.pop(k) for k in keys if k in options}
             rls = {
                 "pose_delay": int(getattr(self.sensors, "latency", 0)),
