@@ -8,6 +8,8 @@
     python scripts/rivals_study.py --out runs/angular --tuning runs/rivals/tuning.json \
         --scales 1 --labels momentum_identification \
         --options momentum_identification '{"angular_information": 0.24}'  # other settings
+    python scripts/rivals_study.py --out runs/effort2 --tuning runs/rivals/tuning.json \
+        --scales 1 --effort-scale 2                                # 100 N m effort limits
 
 Both steps resume where they stopped (rows.jsonl, tuning.jsonl in --out). Writes
 --out/tuning.json, --out/study.json, --out/tables.md and --out/study.png, and prints the
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -63,6 +66,12 @@ def main(argv: list[str] | None = None) -> int:
         help="seeds of the tuning runs (held out of the study's)",
     )
     p.add_argument("--duration", type=float, default=32.0)
+    p.add_argument(
+        "--effort-scale",
+        type=float,
+        default=1.0,
+        help="factor on every joint's effort limit (default 1: the URDF's 50 N m)",
+    )
     p.add_argument("--labels", nargs="+", default=None)
     p.add_argument(
         "--options",
@@ -85,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.scenario not in SCENARIOS:
         p.error(f"--scenario {args.scenario!r}: expected one of {', '.join(SCENARIOS)}")
+    if not (math.isfinite(args.effort_scale) and args.effort_scale > 0):
+        p.error(f"--effort-scale {args.effort_scale}: expected a finite number > 0")
     if args.tuning is not None and not args.tuning.is_file():
         p.error(f"--tuning {args.tuning}: no such file")
     from ffadapt.scenarios.scenario import RUN_LABELS
@@ -130,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         options[label] = {s: {**tuned.get(s, {}), **settings} for s in scales}
     specs = rivals.study_specs(scenario=args.scenario, labels=args.labels, seeds=args.seeds,
                                duration=args.duration, scales=scales,
-                               options=options)  # fmt: skip
+                               options=options, effort_scale=args.effort_scale)  # fmt: skip
     rows = rivals.run_specs(specs, args.out / "rows.jsonl", workers=args.workers, log=log)
     log(f"study: {len(rows)} runs, {time.perf_counter() - t1:.0f} s")
     (args.out / "study.json").write_text(

@@ -38,6 +38,18 @@ def test_the_study_plans_every_controller_noise_model_and_seed_once():
         rivals.study_specs(labels=["kalman"])
 
 
+def test_an_effort_scale_is_a_new_run_and_the_default_keeps_the_old_keys():
+    """A run's key is its identity in rows.jsonl: at the URDF's limits (scale 1) it is the
+    key the study had before the setting existed (this one from the run at commit c8ef26a),
+    so a study resumes; any other scale is another run, and its scenario's actuators carry it."""
+    spec = rivals.RunSpec("adaptive", "exact", "paper", 0)
+    assert spec.key == "4fa0217dc95a167f"
+    doubled = rivals.RunSpec("adaptive", "exact", "paper", 0, effort_scale=2.0)
+    assert doubled.key != spec.key
+    assert rivals._scenario(doubled).actuators.effort_scale == 2.0
+    assert {s.effort_scale for s in rivals.study_specs(effort_scale=0.5)} == {0.5}
+
+
 def test_a_stopped_run_counts_as_infinitely_bad_never_dropped():
     rows = [_row("adaptive", 1.0, s, 0.009) for s in range(4)]
     rows.append(_row("adaptive", 1.0, 4, 0.001, complete=False))

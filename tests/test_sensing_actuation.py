@@ -156,6 +156,8 @@ def test_first_order_lag_is_solved_exactly() -> None:
         ({"torque_noise": -1.0}, "torque_noise = -1.0"),
         ({"lag": math.inf}, "lag = inf"),
         ({"saturate": "yes"}, "saturate = 'yes'"),
+        ({"effort_scale": 0.0}, "effort_scale = 0.0"),
+        ({"effort_scale": math.nan}, "effort_scale = nan"),
     ],
 )
 def test_bad_actuator_settings_are_one_line_errors(kwargs, words) -> None:
@@ -264,3 +266,27 @@ def test_saturated_samples_are_counted_into_the_summary(practical, tmp_path) -> 
     count = summary["runs"]["adaptive"]["saturated_samples"]
     # the last row's command is recorded but not applied within the run: 50 or 51 counted
     assert count == run.metadata["saturated_samples"] and clipped - 1 <= count <= clipped
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_the_effort_scale_moves_the_limit_the_joints_saturate_at(practical, backend) -> None:
+    """``effort_scale`` 2e-5 puts the URDF's 50 N m at 1 mN m (the start's commands reach
+    39 mN m): on either backend the applied torque is the command clipped there, and the
+    run's metadata names the scale (it is left out at 1, so older run files compare equal)."""
+    from ffadapt import _native
+
+    if backend == "compiled" and _native._core is None:
+        pytest.skip("the compiled core is not built")
+    scale = 2e-5
+    limit = 50.0 * scale  # [N m]
+    assert np.all(practical.robot.limits.effort == 50.0)  # the premise
+    model = ActuatorModel(saturate=True, effort_scale=scale)
+    np.testing.assert_array_equal(model.effort_limits(practical.robot.limits.effort), limit)
+    assert "effort_scale" not in ActuatorModel().to_dict()
+    sc = practical.replace(actuators=model)
+    res = simulate(sc, duration=0.05, record_dt=PERIOD, backend=backend)
+    assert res.metadata["backend"] == backend
+    run = res.run
+    np.testing.assert_array_equal(run.tau, np.clip(run.tau_commanded, -limit, limit))
+    assert np.sum(np.any(np.abs(run.tau_commanded) > limit, axis=1)) > 40  # of 51 rows
+    assert res.metadata["actuators"]["effort_scale"] == scale

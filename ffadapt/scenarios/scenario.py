@@ -400,7 +400,11 @@ class Scenario:
             return AccelerationBasedController(
                 self.robot, self.gains, self.a_nominal, control_period=period,
                 sensor_latency=int(getattr(self.sensors, "latency", 0)),
-                effort_limits=self.robot.limits.effort if saturating else None,
+                effort_limits=(
+                    self.actuators.effort_limits(self.robot.limits.effort)  # type: ignore[union-attr]
+                    if saturating
+                    else None
+                ),
                 **{**ACCELERATION_BASED_SETTINGS, **options}, **law,
             )  # fmt: skip
         noise = self.velocity_noise(period)

@@ -3,7 +3,8 @@
 A controller returns a torque command ``τ_c`` per control sample. An
 :class:`ActuatorModel` makes of it the torque the joints apply:
 
-1. saturation at each joint's effort limit of the URDF, ``τ_s = clip(τ_c, -e, e)``;
+1. saturation at each joint's effort limit of the URDF times ``effort_scale`` (1 by default;
+   a sensitivity study's knob), ``τ_s = clip(τ_c, -e, e)``;
 2. white noise per sample, ``τ_n = τ_s + σ_τ N(0, I)`` (seeded, deterministic: one row of
    ``n`` numbers per sample of a :class:`~ffadapt.sim.noise.NoiseStream`, which the compiled
    core reads too), and
@@ -33,7 +34,8 @@ class ActuatorModel:
     """Joint actuators (module docstring).
 
     Attributes:
-        saturate: clip commands at the URDF effort limits.
+        saturate: clip commands at the URDF effort limits (times ``effort_scale``).
+        effort_scale: factor on the URDF effort limits (> 0, finite; 1: the URDF's).
         torque_noise: σ_τ of the white noise added per control sample [N m] (>= 0).
         lag: time constant T of the first-order lag [s] (>= 0; 0 for none).
         seed: seed of the noise.
@@ -43,6 +45,7 @@ class ActuatorModel:
     torque_noise: float = 0.0
     lag: float = 0.0
     seed: int = 0
+    effort_scale: float = 1.0
 
     def __post_init__(self) -> None:
         """Refuse settings of the wrong type or out of range, naming the setting.
@@ -53,7 +56,7 @@ class ActuatorModel:
         if not isinstance(self.saturate, (bool, np.bool_)):
             raise ConfigError(f"actuator saturate = {self.saturate!r}: expected true or false")
         object.__setattr__(self, "saturate", bool(self.saturate))
-        for name in ("torque_noise", "lag"):
+        for name in ("torque_noise", "lag", "effort_scale"):
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_)) or not isinstance(
                 value, (int, float, np.integer, np.floating)
@@ -62,6 +65,8 @@ class ActuatorModel:
             if not (math.isfinite(real(value, f"actuator {name}")) and value >= 0):
                 raise ConfigError(f"actuator {name} = {value!r}: expected a finite number >= 0")
             object.__setattr__(self, name, float(value))
+        if not self.effort_scale > 0:
+            raise ConfigError(f"actuator effort_scale = {self.effort_scale!r}: expected > 0")
         if (
             isinstance(self.seed, (bool, np.bool_))
             or not isinstance(self.seed, (int, np.integer))
@@ -75,14 +80,21 @@ class ActuatorModel:
         """Whether the model needs sampled mode (noise or lag)."""
         return self.torque_noise > 0 or self.lag > 0
 
+    def effort_limits(self, urdf_effort: np.ndarray) -> np.ndarray:
+        """(n,) the limits the joints saturate at [N m]: the URDF's times ``effort_scale``."""
+        return np.asarray(urdf_effort, dtype=float) * self.effort_scale
+
     def to_dict(self) -> dict[str, float | bool | int]:
-        """The settings by name, for run-file metadata."""
-        return {
+        """The settings by name, for run-file metadata (``effort_scale`` where it is not 1)."""
+        out: dict[str, float | bool | int] = {
             "saturate": self.saturate,
             "torque_noise": self.torque_noise,
             "lag": self.lag,
             "seed": self.seed,
         }
+        if self.effort_scale != 1.0:
+            out["effort_scale"] = self.effort_scale
+        return out
 
 
 class Actuators:

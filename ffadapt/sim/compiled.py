@@ -262,7 +262,7 @@ def actuator_model(actuators: ActuatorModel, robot: FreeFloatingRobot) -> _core.
     m.saturate = bool(actuators.saturate)
     m.torque_noise = float(actuators.torque_noise)
     m.lag = float(actuators.lag)
-    effort = np.asarray(robot.limits.effort, dtype=float)
+    effort = actuators.effort_limits(robot.limits.effort)
     return _core.Actuators(m, effort, NoiseStream(actuators.seed, robot.n))
 
 

@@ -397,7 +397,11 @@ class Simulator:
         self.sensors: MeasurementModel | None = None
         if sensors is not None:  # sampled mode (check_sensing)
             self.sensors = sensors.model(robot, settings.control_period, sensor_seed)
-        self.actuators = None if actuators is None else Actuators(actuators, robot.limits.effort)
+        self.actuators = (
+            None
+            if actuators is None
+            else Actuators(actuators, actuators.effort_limits(robot.limits.effort))
+        )
         self.robot = robot
         self.plant = plant_model
         self.pdata = plant_model.createData()

@@ -30,7 +30,7 @@ import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +70,8 @@ class RunSpec:
         seed: the sensor noise's seed (0 for ``"exact"``).
         scenario: the scenario's name; duration [s].
         options: the controller's settings (:meth:`ffadapt.scenarios.Scenario.make_controller`).
+        effort_scale: factor on the actuators' effort limits
+            (:attr:`~ffadapt.sim.actuators.ActuatorModel.effort_scale`; 1: the URDF's).
     """
 
     label: str
@@ -79,11 +81,15 @@ class RunSpec:
     scenario: str = "paper-noisy"
     duration: float = 32.0
     options: dict[str, Any] = field(default_factory=dict)
+    effort_scale: float = 1.0
 
     @property
     def key(self) -> str:
-        """A stable identity of the run (the options included)."""
-        text = json.dumps(asdict(self), sort_keys=True, default=str)
+        """A stable identity of the run (the options included; the effort scale where not 1)."""
+        fields = asdict(self)
+        if self.effort_scale == 1.0:  # the keys of the runs made before the setting existed
+            del fields["effort_scale"]
+        text = json.dumps(fields, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -99,6 +105,10 @@ def _scenario(spec: RunSpec) -> Any:
         sc = sc.replace(sensors=sc.sensors.scaled(float(spec.scale)), sensor_seed=spec.seed)
     if spec.planned not in PLANNED:
         raise ConfigError(f"planned model {spec.planned!r}: expected one of {sorted(PLANNED)}")
+    if spec.effort_scale != 1.0:
+        if sc.actuators is None:
+            raise ConfigError(f"scenario {spec.scenario!r} has no actuator model to scale")
+        sc = sc.replace(actuators=replace(sc.actuators, effort_scale=float(spec.effort_scale)))
     return sc.with_parameters(a_nominal=planned_parameters(sc.a_true, **PLANNED[spec.planned]))
 
 
@@ -253,11 +263,12 @@ def study_specs(
     seeds: Iterable[int] = DEFAULT_SEEDS,
     duration: float = 32.0,
     options: dict[str, dict[float | str, dict[str, Any]]] | None = None,
+    effort_scale: float = 1.0,
 ) -> list[RunSpec]:
     """Every run of the study: labels x scales x planned models x seeds (one seed if exact).
 
     ``options[label][scale]`` are that controller's settings at that noise level (the
-    tuned rival's, :func:`best_settings`).
+    tuned rival's, :func:`best_settings`); ``effort_scale`` scales every run's effort limits.
     """
     from ..scenarios.scenario import RUN_LABELS
 
@@ -271,7 +282,8 @@ def study_specs(
             for seed in (0,) if scale == "exact" else seeds:
                 for label in labels:
                     opts = (options or {}).get(label, {}).get(scale, {})
-                    out.append(RunSpec(label, scale, p, int(seed), scenario, duration, dict(opts)))
+                    out.append(RunSpec(label, scale, p, int(seed), scenario, duration, dict(opts),
+                                       float(effort_scale)))  # fmt: skip
     return out
 
 
