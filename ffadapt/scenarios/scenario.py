@@ -396,15 +396,12 @@ class Scenario:
         }
         estimate_momentum = self.initial_momentum is not None
         if label == "acceleration_based":
-            saturating = self.actuators is not None and self.actuators.saturate
+            act = self.actuators
+            limits = act.effort_limits(self.robot.limits.effort) if act and act.saturate else None
             return AccelerationBasedController(
                 self.robot, self.gains, self.a_nominal, control_period=period,
                 sensor_latency=int(getattr(self.sensors, "latency", 0)),
-                effort_limits=(
-                    self.actuators.effort_limits(self.robot.limits.effort)  # type: ignore[union-attr]
-                    if saturating
-                    else None
-                ),
+                effort_limits=limits,
                 **{**ACCELERATION_BASED_SETTINGS, **options}, **law,
             )  # fmt: skip
         noise = self.velocity_noise(period)
