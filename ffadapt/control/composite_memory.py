@@ -215,9 +215,9 @@ class MemoryCompositeController(AdaptiveController):
         new = state.copy()
         new[:law] = state[:law] + dt * out.state_derivative
         ident = self.identifier
-        # the Python law updated the shared regressor at this (q, v); the core's did not
-        updated = self._compiled_law is None
-        est = ident.step(measurement.q, measurement.v, state[self._est], update=not updated)
+        # the Python law has updated the shared regressor at this (q, v); the core's has not
+        update = self._compiled_law is not None
+        est = ident.step(measurement.q, measurement.v, state[self._est], update=update)
         new[self._est] = est
         if ident.refreshed(est):  # the Gram moved: refresh the held memory term
             terms = self.memory_terms(est)
